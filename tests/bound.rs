@@ -907,3 +907,117 @@ fn the_optimisers_best_race_is_above_the_bound_it_reports() {
         "bound {b} s above the best race {race} s"
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// The partition on the charge drawn
+
+use evlap::opt::bound::partition::{PartitionSettings, partition_bound};
+
+/// The cumulative charge a race has drawn at each of the bound's checkpoints, C, read off the
+/// traces (SOC by coulomb count) by interpolation in distance.
+fn charge_at_checkpoints(sc: &Scenario, runs: &[LapRun], checkpoints: &[(usize, f64)]) -> Vec<f64> {
+    let capacity_c = 3600.0
+        * sc.car
+            .battery
+            .pack_capacity_ah(sc.car.params.cell_capacity_ah);
+    let soc0 = runs[0].trace.soc[0];
+    checkpoints
+        .iter()
+        .map(|&(a, d)| {
+            let tr = &runs[a].trace;
+            let j = tr
+                .distance_m
+                .partition_point(|&x| x < d)
+                .min(tr.soc.len() - 1);
+            let soc = if j == 0 {
+                tr.soc[0]
+            } else {
+                let (d0, d1) = (tr.distance_m[j - 1], tr.distance_m[j]);
+                let w = if d1 > d0 {
+                    ((d - d0) / (d1 - d0)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                tr.soc[j - 1] + w * (tr.soc[j] - tr.soc[j - 1])
+            };
+            let end = runs[a].end.soc;
+            // Past the finish the attack has drawn all it draws.
+            (soc0
+                - if d >= tr.distance_m[tr.distance_m.len() - 1] {
+                    end
+                } else {
+                    soc
+                })
+                * capacity_c
+        })
+        .collect()
+}
+
+#[test]
+fn every_counted_race_lies_in_a_piece_of_the_partition_whose_bound_is_below_it() {
+    let sc = common::shipped("kv40-race.toml");
+    let rules = kv40_rules(&sc, AttackStart::Standing);
+    let mut s = BoundSettings::for_race(&sc, &rules, 8.0, 0.0);
+    s.grid_step_m = 20.0;
+    let ps = PartitionSettings {
+        max_solves: 15,
+        ..PartitionSettings::default()
+    };
+    let pb = partition_bound(&sc.car, &sc.track, &s, &ps, &|_, _| {})
+        .unwrap()
+        .unwrap();
+    eprintln!(
+        "partition: {:.1} s after {} solves ({} open, {} closed), unpartitioned {:.1} s",
+        pb.time_s, pb.solves, pb.open_pieces, pb.closed_pieces, pb.unpartitioned_s
+    );
+    assert!(
+        pb.time_s > pb.unpartitioned_s * 1.005,
+        "the partition did not tighten"
+    );
+    assert!(pb.solves <= 15 && pb.open_pieces == pb.pieces.len());
+    let checkpoints = BoundProblem::new(&sc.car, &sc.track, &s)
+        .unwrap()
+        .checkpoints();
+    let mut n = 0;
+    for p in race_plans(&sc) {
+        let (runs, out) = run_race(
+            &sc.car,
+            &sc.track,
+            &sc.kernel(),
+            &sc.car.params,
+            &p.attack_strategies(),
+            &rules,
+        );
+        if !out.feasible() {
+            continue;
+        }
+        n += 1;
+        let q = charge_at_checkpoints(&sc, &runs, &checkpoints);
+        let inside: Vec<f64> = pb
+            .pieces
+            .iter()
+            .filter(|(b, _)| {
+                q.iter().enumerate().all(|(c, &qc)| {
+                    qc >= b.lower_c.get(c).copied().unwrap_or(0.0) - 1e-6
+                        && qc <= b.upper_c.get(c).copied().unwrap_or(f64::INFINITY) + 1e-6
+                })
+            })
+            .map(|(_, t)| *t)
+            .collect();
+        let t = out.total_time_s;
+        eprintln!(
+            "race {t:.1} s in {} piece(s), bounds {inside:.1?}",
+            inside.len()
+        );
+        assert!(
+            !inside.is_empty(),
+            "a counted race of {t} s lies in no open piece"
+        );
+        assert!(
+            inside.iter().all(|&b| b <= t),
+            "a piece's bound is above its race of {t} s"
+        );
+        assert!(pb.time_s <= t);
+    }
+    assert!(n >= 4, "only {n} plans count");
+}

@@ -37,6 +37,10 @@ pub struct Args {
     /// Ignore the track's cornering envelope.
     #[arg(long)]
     no_cornering: bool,
+    /// Also partition the races on the charge they draw, with at most this many solves on the
+    /// same grid, and print the tightened bound (0: none). See `evlap::opt::bound::partition`.
+    #[arg(long, default_value_t = 0)]
+    partition_solves: usize,
     /// Print the result as JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -52,6 +56,8 @@ struct BoundReport<'a> {
     settings: &'a BoundSettings,
     relaxed_car: &'a evlap::opt::bound::RelaxedCar,
     result: &'a BoundResult,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    partition: Option<&'a evlap::opt::bound::partition::PartitionBound>,
 }
 
 fn bad(flag: &str, msg: String) -> anyhow::Error {
@@ -80,17 +86,39 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let problem =
         BoundProblem::new(&sc.car, &sc.track, &s).map_err(|e| bad("bound", e.to_string()))?;
     let r = problem.solve()?;
+    let partition = if a.partition_solves > 1 && r.solution.is_some() {
+        use evlap::opt::bound::partition::{PartitionSettings, partition_bound};
+        let ps = PartitionSettings {
+            max_solves: a.partition_solves,
+            ..PartitionSettings::default()
+        };
+        partition_bound(&sc.car, &sc.track, &s, &ps, &|_, _| {})?
+    } else {
+        None
+    };
 
     let rep = BoundReport {
         scenario: &sc.file.name,
         settings: &s,
         relaxed_car: &problem.car,
         result: &r,
+        partition: partition.as_ref(),
     };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
         print!("{}", text(&sc, &problem, &r));
+        if let Some(p) = &partition {
+            println!(
+                "  partitioned on the charge drawn: {:.1} s ({}), {} solves in {:.1} s ({} pieces open, {} closed)",
+                p.time_s,
+                evlap::opt::report::mmss(p.time_s),
+                p.solves,
+                p.wall_s,
+                p.open_pieces,
+                p.closed_pieces
+            );
+        }
     }
     if let Some(dir) = &a.out {
         results::create_dir(dir)?;

@@ -392,6 +392,43 @@ pub fn race_bound(
     Ok(evlap::opt::bound::bound(&sc.car, &sc.track, &settings)?)
 }
 
+/// The bound for `rules` partitioned on the charge drawn ([`evlap::opt::bound::partition`]) on a
+/// 20 m grid, after at most `solves` solves; valid for every strategy of `space`.
+pub fn partition_bound(
+    sc: &Scenario,
+    rules: &evlap::sim::race::RaceRules,
+    space: &StrategySpace,
+    solves: usize,
+) -> anyhow::Result<Option<evlap::opt::bound::partition::PartitionBound>> {
+    use evlap::opt::bound::partition::{PartitionSettings, partition_bound};
+    let mut settings = evlap::opt::bound::BoundSettings::for_race(
+        sc,
+        rules,
+        space.largest_cap_a(),
+        space.fastest_target_mps(),
+    );
+    settings.grid_step_m = PARTITION_GRID_M;
+    let ps = PartitionSettings {
+        max_solves: solves,
+        ..PartitionSettings::default()
+    };
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let report = |b: f64, n: usize| {
+        if tty {
+            eprint!("\r  partitioning the bound: {b:.1} s after {n} of {solves} solves   ");
+        }
+    };
+    let r = partition_bound(&sc.car, &sc.track, &settings, &ps, &report)?;
+    if tty {
+        eprintln!();
+    }
+    Ok(r)
+}
+
+/// Grid of the partitioned bound, m: a solve takes about a second (a fifth of the 5 m grid's)
+/// and the plain bound is 0.9 % looser than on the 5 m grid (measured on kv40's race).
+pub const PARTITION_GRID_M: f64 = 20.0;
+
 /// The bound's time, s, if it solved.
 pub fn bound_time_s(b: &evlap::opt::bound::BoundResult) -> Option<f64> {
     use evlap::opt::bound::BoundStatus;

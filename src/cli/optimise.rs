@@ -83,6 +83,10 @@ pub struct Args {
     /// Current-cap knots along the lap (0: no cap profile, the controller's limit).
     #[arg(long, default_value_t = 12)]
     cap_knots: usize,
+    /// Solves of the lower bound's partition on the charge drawn, which tightens it (0 or 1: the
+    /// plain bound). Default: 12, or one per 10 s of --time (at most 400).
+    #[arg(long)]
+    bound_solves: Option<usize>,
     /// Output folder (default: a new folder under results/).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
@@ -106,7 +110,12 @@ struct RunSettings {
     population: usize,
     target_knots: usize,
     cap_knots: usize,
+    #[serde(default)]
+    bound_solves: usize,
 }
+
+/// Partition solves of the bound without --time or --bound-solves.
+const DEFAULT_BOUND_SOLVES: usize = 12;
 
 /// Default evaluation budget without --time or --evals.
 const DEFAULT_EVALS: u64 = 40_000;
@@ -117,6 +126,11 @@ struct Summary<'a> {
     race: common::RaceSummary<'a>,
     bound_s: Option<f64>,
     gap: Option<f64>,
+    /// The plain bound (5 m grid), s.
+    bound_plain_s: Option<f64>,
+    /// The partitioned bound (20 m grid), s, and its solves.
+    bound_partition_s: Option<f64>,
+    bound_partition_solves: usize,
     evaluations: u64,
     simulated_steps: u64,
     seed: u64,
@@ -175,6 +189,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 population: a.population,
                 target_knots: a.target_knots,
                 cap_knots: a.cap_knots,
+                bound_solves: a.bound_solves.unwrap_or_else(|| {
+                    a.time.map_or(DEFAULT_BOUND_SOLVES, |d| {
+                        ((d.as_secs_f64() / 10.0) as usize).clamp(DEFAULT_BOUND_SOLVES, 400)
+                    })
+                }),
             };
             (s, PathBuf::new())
         }
@@ -209,7 +228,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         eprintln!("computing the lower bound …");
     }
     let bound = common::race_bound(&sc, &rules, &space)?;
-    let bound_s = common::bound_time_s(&bound);
+    let plain_s = common::bound_time_s(&bound);
+    let partition = match plain_s {
+        Some(_) if settings.bound_solves > 1 => {
+            common::partition_bound(&sc, &rules, &space, settings.bound_solves)?
+        }
+        _ => None,
+    };
+    let bound_s = match (plain_s, &partition) {
+        (Some(b), Some(p)) => Some(b.max(p.time_s)),
+        (b, _) => b,
+    };
     let bar = Bar::new(settings.evals, settings.time_s, bound_s);
     let shift = &sc.strategy.shift;
     let thresholds = format!(
@@ -283,6 +312,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         race: common::race_summary(&sc, settings.objective.name(), &outcome),
         bound_s,
         gap: bound_s.map(|b| (outcome.total_time_s - b) / b),
+        bound_plain_s: plain_s,
+        bound_partition_s: partition.as_ref().map(|p| p.time_s),
+        bound_partition_solves: partition.as_ref().map_or(0, |p| p.solves),
         evaluations: log.evaluations,
         simulated_steps: log.steps,
         seed: settings.seed,
@@ -318,6 +350,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             mmss(b),
             100.0 * (outcome.total_time_s - b) / b
         );
+        if let (Some(plain), Some(p)) = (plain_s, &partition) {
+            println!(
+                "    plain bound {plain:.1} s; partitioned on the charge drawn {:.1} s ({} solves)",
+                p.time_s, p.solves
+            );
+        }
     }
     println!(
         "  {} candidates ({} steps) in {:.1} s; swarm: {}",

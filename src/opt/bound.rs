@@ -106,15 +106,17 @@
 //!   each attack starts from the same start condition; the breaker's heat runs through them with
 //!   the rests (R6).
 //!
-//! **Not modelled: the cut-off voltage as a function of the charge drawn.** Every step has
-//! `I ≤ g(Q) = (V_oc − V_cut)/R` at the charge `Q` drawn before it, and `g` falls from 11 A to
-//! 1 A over the kv40 pack. Per segment this is `q ≤ t ĝ(Q)`, bilinear in the segment time and
-//! the cumulative charge; without an upper bound on `t` its convex hull is the McCormick
+//! **The cut-off voltage as a function of the charge drawn** is not in the program itself.
+//! Every step has `I ≤ g(Q) = (V_oc − V_cut)/R` at the charge `Q` drawn before it, and `g` falls
+//! from 11 A to 1 A over the kv40 pack. Per segment this is `q ≤ t ĝ(Q)`, bilinear in the segment
+//! time and the cumulative charge; without an upper bound on `t` its convex hull is the McCormick
 //! envelope at the shortest segment time, which is nearly the constant cap. Two valid convex
 //! forms were measured and do not bind on kv40: a budget on the charge drawn above each of 8
-//! current levels (`Σ (q − g_m t)⁺ ≤ ∫_0^{Q*_m}(1 − g_m/Ī) dQ`, with the chord over the charge
-//! at each checkpoint for the excess after it), and the least time to draw the cumulative
-//! charge at the largest rate (`τ ≥ ∫ dQ/Ī`). Only the a-priori SOC per segment (R5) enters.
+//! current levels, and the least time to draw the cumulative charge at the largest rate. The
+//! program takes it in through the a-priori SOC per segment (R5) and through floors and ceilings
+//! on the cumulative charge at the checkpoints ([`ChargeBox`]); [`partition`] splits the races
+//! on those and takes the least bound over the pieces (on kv40's race: 1225.5 s → 1252.8 s
+//! after 39 solves on a 20 m grid).
 //!
 //! Not covered: rounding, and the solver's tolerances (relative gap 1e-8), both far below every
 //! modelling margin above. The kernel-lag corrections are for `sim_dt_s`; set it to the step the
@@ -131,6 +133,7 @@
 mod conic;
 pub mod grid;
 pub mod limits;
+pub mod partition;
 mod problem;
 mod solve;
 
@@ -149,6 +152,7 @@ use crate::model::track::Track;
 
 pub use grid::Grid;
 pub use limits::RelaxedCar;
+pub use problem::ChargeBox;
 pub use solve::BIND_ELASTICITY;
 
 /// How each attack starts.
@@ -441,6 +445,9 @@ pub struct AttackBound {
     pub node_speed_mps: Vec<f64>,
     /// Speed over each segment, m/s (`c = √w`, the rms of the speed over the segment).
     pub segment_speed_mps: Vec<f64>,
+    /// Mean battery current over each segment, A (the program's charge over its time; the
+    /// charge may be overstated where the cap does not bind).
+    pub segment_current_a: Vec<f64>,
 }
 
 /// The numbers of a solved bound.
@@ -463,6 +470,10 @@ pub struct BoundSolution {
     pub time_per_energy_s_per_j: f64,
     /// Time the bound would gain per extra coulomb of charge budget (dual), s/C.
     pub time_per_charge_s_per_c: f64,
+    /// The least cumulative charge the solution needs by each SOC checkpoint (the end of each
+    /// chunk of [`BoundSettings::soc_checkpoint_m`], in time order over the attacks), C: each
+    /// segment's energy and time at the battery the program credits it with.
+    pub checkpoint_charge_c: Vec<f64>,
     /// Grid nodes, m.
     pub nodes_m: Vec<f64>,
     /// Segment midpoints, m.
@@ -521,12 +532,23 @@ pub struct BoundProblem {
 impl BoundProblem {
     /// Builds the program: a pure function of the car, the track and the settings.
     pub fn new(car: &Car, track: &Track, settings: &BoundSettings) -> Result<Self, BoundError> {
+        Self::in_box(car, track, settings, &ChargeBox::default())
+    }
+
+    /// The program restricted to the races whose cumulative charge at the SOC checkpoints lies
+    /// in `cbox` (a piece of [`partition`]).
+    pub fn in_box(
+        car: &Car,
+        track: &Track,
+        settings: &BoundSettings,
+        cbox: &ChargeBox,
+    ) -> Result<Self, BoundError> {
         let t0 = Instant::now();
         settings.validate(track)?;
         let rc = RelaxedCar::new(car, settings)?;
         let grid = Grid::new(track, &rc, settings);
         let budget = settings.energy_budget_j.unwrap_or(rc.energy_available_j);
-        let program = problem::build(&rc, &grid, settings, budget);
+        let program = problem::build(&rc, &grid, settings, budget, cbox);
         Ok(Self {
             settings: settings.clone(),
             car: rc,
@@ -550,6 +572,18 @@ impl BoundProblem {
     ) {
         let d = &self.program.data;
         (&d.p, &d.q, &d.a, &d.b, &d.cones)
+    }
+
+    /// The SOC checkpoints in time order: `(attack, distance_m)`, 0-based attack, the distance
+    /// from the attack's start, m.
+    pub fn checkpoints(&self) -> Vec<(usize, f64)> {
+        let (per_chunk, chunks) = problem::chunking(&self.grid, &self.settings);
+        let n = self.grid.segments.len();
+        (0..self.settings.attacks)
+            .flat_map(|a| {
+                (0..chunks).map(move |c| (a, self.grid.nodes_m[((c + 1) * per_chunk).min(n)]))
+            })
+            .collect()
     }
 
     /// The energy budget the program was built with, J.

@@ -279,14 +279,25 @@ impl RelaxedCar {
 
     /// The most favourable battery for SOC at most `soc_max` (and above the reserve).
     pub fn battery_below(&self, soc_max: f64) -> BatteryLimits {
+        self.battery_between(self.reserve_soc, soc_max)
+    }
+
+    /// The most favourable battery for SOC between `soc_min` and `soc_max` (and above the
+    /// reserve): the largest OCV and the least resistance over that range.
+    pub fn battery_between(&self, soc_min: f64, soc_max: f64) -> BatteryLimits {
         let soc_max = soc_max.clamp(self.reserve_soc, self.initial_soc);
+        let soc_min = soc_min.clamp(self.reserve_soc, soc_max);
         let ocv_v = self.ocv_hat_v(soc_max);
         let resistance_ohm = self
             .resistance_nodes
             .iter()
-            .filter(|n| n.0 <= soc_max)
+            .filter(|n| n.0 >= soc_min && n.0 <= soc_max)
             .map(|n| n.1)
-            .fold(interpolate(&self.resistance_nodes, soc_max), f64::min);
+            .fold(
+                interpolate(&self.resistance_nodes, soc_max)
+                    .min(interpolate(&self.resistance_nodes, soc_min)),
+                f64::min,
+            );
         let current_a = effective_cap(
             self.current_cap_setting_a,
             ocv_v,

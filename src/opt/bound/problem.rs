@@ -16,6 +16,17 @@ use super::grid::Grid;
 use super::limits::RelaxedCar;
 use super::{BoundSettings, BoundStart};
 
+/// Bounds on the cumulative charge drawn at the SOC checkpoints (in time order over the
+/// attacks), C: one piece of a partition of the races. A missing entry, a floor of 0 and an
+/// infinite ceiling mean no bound.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChargeBox {
+    /// Least charge drawn by each checkpoint, C.
+    pub lower_c: Vec<f64>,
+    /// Most charge drawn by each checkpoint, C.
+    pub upper_c: Vec<f64>,
+}
+
 /// Offsets of the segment variables inside an attack's block.
 pub(crate) mod var {
     pub const W2: usize = 0;
@@ -126,6 +137,10 @@ pub(crate) struct Program {
     pub energy_terms: Vec<(usize, f64)>,
     /// The `t̂` coefficient of each segment's energy.
     pub energy_t: Vec<f64>,
+    /// The battery each segment is credited with, `(V̂, R)` in V and Ω, attack by attack.
+    pub segment_battery: Vec<(f64, f64)>,
+    /// Segments per SOC chunk.
+    pub per_chunk: usize,
 }
 
 /// Cost per unit of scaled time `t̂`. Clarabel needs fewer iterations with the objective at
@@ -137,19 +152,27 @@ pub(crate) const OBJECTIVE_PER_TIME: f64 = 0.1;
 /// about 2 s at race speeds, a tenth of the fast node's time constant.
 pub(crate) const BREAKER_CHUNK_M: f64 = 25.0;
 
-/// Builds the program for the relaxed car on the grid.
+/// Segments per SOC chunk and chunks per attack.
+pub(crate) fn chunking(grid: &Grid, settings: &BoundSettings) -> (usize, usize) {
+    let n = grid.segments.len();
+    let per_chunk = ((settings.soc_checkpoint_m / grid.step_m).round() as usize).clamp(1, n);
+    (per_chunk, n.div_ceil(per_chunk))
+}
+
+/// Builds the program for the relaxed car on the grid, within the charge box `cbox` (one piece
+/// of the partition of [`super::partition`]; [`ChargeBox::default`] for the whole space).
 pub(crate) fn build(
     rc: &RelaxedCar,
     grid: &Grid,
     settings: &BoundSettings,
     energy_budget_j: f64,
+    cbox: &ChargeBox,
 ) -> Program {
     let n = grid.segments.len();
     let h = grid.step_m;
     let attacks = settings.attacks;
     let block = n + 1 + var::PER_SEGMENT * n;
-    let per_chunk = ((settings.soc_checkpoint_m / h).round() as usize).clamp(1, n);
-    let chunks = n.div_ceil(per_chunk);
+    let (per_chunk, chunks) = chunking(grid, settings);
     let mean_cap = grid.segments.iter().map(|s| s.mean_speed2_max).sum::<f64>() / n as f64;
     let v_ref = mean_cap.sqrt().max(1.0);
     let t_ref = h / v_ref;
@@ -278,11 +301,30 @@ pub(crate) fn build(
         // An infinite allowance (no time limit with a lag term) leaves no a-priori energy.
         e_lo.push((alpha * (farthest - ke0).max(0.0) - allowance_j).max(0.0));
     }
+    // The box's floors, made monotone: the charge drawn only grows, so a floor at one
+    // checkpoint holds at every later one.
+    let mut floor_c = vec![0.0f64; attacks * chunks];
+    let mut running = 0.0f64;
+    for (c, f) in floor_c.iter_mut().enumerate() {
+        running = running.max(cbox.lower_c.get(c).copied().unwrap_or(0.0));
+        *f = running;
+    }
+    // Its ceilings likewise: a ceiling at one checkpoint holds at every earlier one.
+    let mut ceiling_c = vec![f64::INFINITY; attacks * chunks];
+    let mut running = f64::INFINITY;
+    for (c, u) in ceiling_c.iter_mut().enumerate().rev() {
+        running = running.min(cbox.upper_c.get(c).copied().unwrap_or(f64::INFINITY));
+        *u = running;
+    }
     let battery = |a: usize, j: usize| {
         let spent = a as f64 * e_lo[n] + e_lo[j];
-        let q = rc.charge_for_ocv_energy_c(spent);
-        rc.battery_below(rc.initial_soc - q / rc.capacity_c)
+        let cp = a * chunks + j / per_chunk;
+        let before = if cp == 0 { 0.0 } else { floor_c[cp - 1] };
+        let q = rc.charge_for_ocv_energy_c(spent).max(before);
+        let soc_min = rc.initial_soc - ceiling_c[cp] / rc.capacity_c;
+        rc.battery_between(soc_min, rc.initial_soc - q / rc.capacity_c)
     };
+    let mut segment_battery = Vec::with_capacity(attacks * n);
     let mut cp = 0;
     for a in 0..attacks {
         cb.eq(Affine::var(l.node(a, 0), 1.0).plus_const(-v0 * v0 / v2));
@@ -371,6 +413,7 @@ pub(crate) fn build(
             );
             cb.le(Affine::var(col(var::U), beta_u).plus(col(var::CU), -1.0));
             let bat = battery(a, i);
+            segment_battery.push((bat.ocv_v, bat.resistance_ohm));
             let kappa_w = copper_share * rc.duty_copper_v2_per_w / bat.ocv_v.powi(2);
             let kappa_u = kappa_w * l.e_ref / t_ref;
             let eps = kappa_w * sg.rise_rate_mps2 * dt * rc.max_tractive_force_n;
@@ -477,6 +520,12 @@ pub(crate) fn build(
             cb.eq(eq_q);
             cb.eq(eq_e);
             cb.eq(eq_z);
+            if let Some(&lo) = cbox.lower_c.get(cp).filter(|&&v| v > 0.0) {
+                cb.le(Affine::var(qc, -1.0).plus_const(lo / l.q_cp_ref));
+            }
+            if let Some(&hi) = cbox.upper_c.get(cp).filter(|v| v.is_finite()) {
+                cb.le(Affine::var(qc, 1.0).plus_const(-hi / l.q_cp_ref));
+            }
             for &(qk, phik, slope) in &tangents {
                 let tangent = Affine::var(ec, 1.0)
                     .plus(zc, rc.resistance_min_ohm * l.z_cp_ref / l.e_cp_ref)
@@ -507,5 +556,7 @@ pub(crate) fn build(
         charge_row,
         energy_terms,
         energy_t,
+        segment_battery,
+        per_chunk,
     }
 }

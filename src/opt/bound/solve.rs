@@ -81,6 +81,9 @@ fn read(p: &BoundProblem, pr: &Program, x: &[f64], z: &[f64], budget_j: f64) -> 
     let g = &p.grid;
     let rc = &p.car;
     let mut attacks = Vec::with_capacity(l.attacks);
+    // The least charge each checkpoint's segments need at their own battery.
+    let mut least_cp = vec![0.0f64; l.checkpoints];
+    let chunks = l.checkpoints / l.attacks.max(1);
     for a in 0..l.attacks {
         let (mut time_s, mut energy_j, mut charge_c) = (0.0, 0.0, 0.0);
         for i in 0..l.n {
@@ -94,6 +97,8 @@ fn read(p: &BoundProblem, pr: &Program, x: &[f64], z: &[f64], budget_j: f64) -> 
                 * l.e_ref;
             time_s += t;
             energy_j += e;
+            let (v_hat, r) = pr.segment_battery[a * l.n + i];
+            least_cp[a * chunks + i / pr.per_chunk] += least_charge_c(v_hat, r, e, t);
             charge_c += least_charge_c(rc.ocv_max_v, rc.resistance_min_ohm, e, t);
         }
         attacks.push(AttackBound {
@@ -106,9 +111,26 @@ fn read(p: &BoundProblem, pr: &Program, x: &[f64], z: &[f64], budget_j: f64) -> 
             segment_speed_mps: (0..l.n)
                 .map(|i| x[l.seg(a, i, var::C)].max(0.0) * l.v_ref)
                 .collect(),
+            segment_current_a: (0..l.n)
+                .map(|i| {
+                    let t = x[l.seg(a, i, var::T)];
+                    if t > 0.0 {
+                        (x[l.seg(a, i, var::Q)] * l.i_ref / t).max(0.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
         });
     }
     let total_time_s: f64 = attacks.iter().map(|a| a.time_s).sum();
+    let checkpoint_charge_c = least_cp
+        .iter()
+        .scan(0.0, |sum, q| {
+            *sum += q;
+            Some(*sum)
+        })
+        .collect();
     // ∂(cost)/∂b_row = −z_row with cost = OBJECTIVE_PER_TIME Σ t̂; the rows are
     // `Ê ≤ budget / e_cp_ref` and `Q̂ ≤ Q_avail / q_cp_ref`.
     let per_s = l.t_ref / OBJECTIVE_PER_TIME;
@@ -124,6 +146,7 @@ fn read(p: &BoundProblem, pr: &Program, x: &[f64], z: &[f64], budget_j: f64) -> 
         charge_budget_binds: binds(charge_dual, rc.charge_available_c),
         time_per_energy_s_per_j: energy_dual,
         time_per_charge_s_per_c: charge_dual,
+        checkpoint_charge_c,
         nodes_m: g.nodes_m.clone(),
         segment_mid_m: g.nodes_m.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect(),
     }
