@@ -55,11 +55,19 @@
 //!   and at the duty limit: `K_e ω ≤ V_m ≤ V_b ≤ V̂` caps the reduction of any gear at
 //!   `V̂ r_w/(K_e v)`, so the copper loss is at least `κ (F v)²` with
 //!   `κ = R_a K_e²/(k_T² η_g² η_c V̂²)`, `∫_on κ (F v)² dt ≥ κ W²/t_on` (Cauchy–Schwarz; `V̂` the
-//!   segment's a-priori OCV). `E_cu` is at least either copper form (two rotated cones). The
-//!   controller's power balance is exact. Kernel lag: the kernel integrates power at the
+//!   segment's a-priori OCV). `E_cu` is at least either copper form (two rotated cones).
+//!   **Gear classes:** the gears split into the best-efficiency class `B` (the direct gear of a
+//!   hub) and the rest `O`, the work into `W = W_B + W_O`. The EMF term is
+//!   `α'_O W − (α'_O − α'_B) W_B` (`α'` at each class's best efficiency), and the lowest-gear
+//!   copper form becomes `β W²/D_on + (β_B − β) W_B²/D_B` with `β_B` the class `B`'s lowest gear
+//!   and `D_B ≤ D_on` its `∫ v ds`: valid because `W²/D_on ≤ W_O²/D_O + W_B²/D_B`
+//!   (Cauchy–Schwarz) for the true split, so the best efficiency costs the copper of its own
+//!   ratio. `W_B ≤ F_max,B s_on`. On kv40 this adds 1.0 % to the lap bound at 9.2 A, 1.4 % at
+//!   5 A. The controller's power balance is exact. Kernel lag: the kernel integrates power at the
 //!   step-start speed while the work uses the step's mean speed; the EMF difference,
 //!   `F (F − R) h²/(2 m_eff)` per step, is absorbed into slightly smaller copper coefficients
-//!   (both forms, in the same proportion) and a term `−δ t`, `δ = α F_push² dt/(4 m_eff)`; the
+//!   (both forms, in the same proportion) and a term `−δ t`, `δ = α F_push² dt/(4 m_eff)`, with
+//!   `α` the larger of the two classes' (each step's work is at least its lag); the
 //!   friction of a step is at least `φ (dx − a⁺ dt τ)` over its part `τ` in the segment (into
 //!   `δ`); and `(F v₀)² ≥ (F v̄)² − 2 a⁺ dt F² v̄` takes `2 κ a⁺ dt F_max W` off the duty form.
 //! - **R5 battery.** The open-circuit voltage and the resistance are taken at their most

@@ -7,7 +7,8 @@
 //! `q̂` (charge, `/ (I_cap h/v_ref)`),
 //! `ẑ ≥ q̂²/t̂` (`∫ I² dt`, `/ (I_cap² h/v_ref)`), `r̂ ≥ |ŵ − m̄|` (the deviation of the mean from
 //! the nodes), `ŝ_on` (`/ h`), `t̂_on`, `D̂_on`, `D̂_off` (`∫ v ds` on and off, `/ (h v_ref)`),
-//! `Ê_cu` (copper energy), `û₂ ≥ Ŵ²/t̂_on`. After all attacks, one triple per SOC
+//! `Ê_cu` (copper energy), `û₂ ≥ Ŵ²/t̂_on`; the best gear class's work `Ŵ_B`, its `∫ v ds`
+//! `D̂_B` and `û_B ≥ Ŵ_B²/D̂_B`. After all attacks, one triple per SOC
 //! checkpoint: cumulative charge, energy and `∫ I² dt`, each over its own reference; then per
 //! attack the breaker's node heats at the chunk boundaries (`/ H`) and their integrals.
 
@@ -43,7 +44,10 @@ pub(crate) mod var {
     pub const D_OFF: usize = 11;
     pub const CU: usize = 12;
     pub const U2: usize = 13;
-    pub const PER_SEGMENT: usize = 14;
+    pub const W_BEST: usize = 14;
+    pub const D_BEST: usize = 15;
+    pub const U_BEST: usize = 16;
+    pub const PER_SEGMENT: usize = 17;
 }
 
 /// Where every variable lives, and the reference values that scale them.
@@ -225,16 +229,22 @@ pub(crate) fn build(
     let v2 = v_ref * v_ref;
     let dt = settings.sim_dt_s;
     let alpha = rc.battery_j_per_wheel_j;
+    // The kernel-lag allowances cover work in either gear class: the larger α.
+    let alpha_lag = alpha.max(rc.other_battery_j_per_wheel_j);
     let eta_c = rc.controller_efficiency;
     // Copper coefficient after the kernel's lag: ρ/η_c − 1.5 α dt / (2 m_eff) (γ = 1), and the
     // part of it that cannot be absorbed, bounded with F ≤ F_max.
-    let copper = rc.copper_w_per_n2 / eta_c - 1.5 * alpha * dt / (2.0 * m_eff);
+    let copper = rc.copper_w_per_n2 / eta_c - 1.5 * alpha_lag * dt / (2.0 * m_eff);
     let (copper_pos, copper_rest_w) = if copper >= 0.0 {
         (copper, 0.0)
     } else {
         (0.0, -copper * rc.max_tractive_force_n.powi(2))
     };
     let beta_u = copper_pos * l.e_ref / (h * v_ref);
+    // The best class's extra copper over the lowest gear's: E_cu ≥ β u + (β_B − β) u_B is valid
+    // because W²/D_on ≤ W_O²/D_O + W_B²/D_B (Cauchy–Schwarz) for any split of the work.
+    let beta_ub = ((rc.best_class_copper_w_per_n2 - rc.copper_w_per_n2) / eta_c).max(0.0) * l.e_ref
+        / (h * v_ref);
     let v0 = match settings.start {
         BoundStart::Standing => 0.0,
         BoundStart::Flying { speed_mps } => speed_mps,
@@ -245,14 +255,21 @@ pub(crate) fn build(
     // is at least this and is only bounded from above, so the expression stands in for it (it
     // may dip below zero by δ t when coasting, which only loosens the bound).
     let alpha_emf = rc.emf_j_per_wheel_j;
+    let alpha_other = rc.other_emf_j_per_wheel_j.max(alpha_emf);
     let phi_s = rc.friction_j_per_m * h / l.e_ref;
-    let energy_terms = vec![(var::WORK, alpha_emf), (var::S_ON, phi_s), (var::CU, 1.0)];
+    // The EMF term split by gear class: α'_O W − (α'_O − α'_B) W_B.
+    let energy_terms = vec![
+        (var::WORK, alpha_other),
+        (var::W_BEST, alpha_emf - alpha_other),
+        (var::S_ON, phi_s),
+        (var::CU, 1.0),
+    ];
     // δ of the old form (α W − δ t, valid on its own) for the a-priori SOC below.
     let energy_t_apriori: Vec<f64> = grid
         .segments
         .iter()
         .map(|sg| {
-            -(alpha * sg.push_n.powi(2) * dt / (4.0 * m_eff) + copper_rest_w) * t_ref / l.e_ref
+            -(alpha_lag * sg.push_n.powi(2) * dt / (4.0 * m_eff) + copper_rest_w) * t_ref / l.e_ref
         })
         .collect();
     // The kernel holds ω from the step's start: the friction energy of a step is at least
@@ -411,9 +428,24 @@ pub(crate) fn build(
                 Affine::var(col(var::U), 1.0),
                 Affine::var(col(var::D_ON), 1.0),
             );
-            cb.le(Affine::var(col(var::U), beta_u).plus(col(var::CU), -1.0));
+            cb.le(Affine::var(col(var::U), beta_u)
+                .plus(col(var::U_BEST), beta_ub)
+                .plus(col(var::CU), -1.0));
             let bat = battery(a, i);
             segment_battery.push((bat.ocv_v, bat.resistance_ohm));
+            // Gear classes (R4): the best class's work W_B ≤ W is done with torque in that
+            // class, so at most F_max,B per metre of the on-distance, and its copper loss is at
+            // least β_B W_B²/D_B with D_B ≤ D_on its ∫ v ds.
+            let f_best = rc.max_motor_torque_nm * rc.best_class_force_per_nm * h / l.e_ref;
+            cb.le(Affine::var(col(var::W_BEST), -1.0));
+            cb.le(Affine::var(col(var::W_BEST), 1.0).plus(col(var::WORK), -1.0));
+            cb.le(Affine::var(col(var::W_BEST), 1.0).plus(col(var::S_ON), -f_best));
+            cb.le(Affine::var(col(var::D_BEST), 1.0).plus(col(var::D_ON), -1.0));
+            cb.rotated(
+                Affine::var(col(var::W_BEST), 1.0),
+                Affine::var(col(var::U_BEST), 1.0),
+                Affine::var(col(var::D_BEST), 1.0),
+            );
             let kappa_w = copper_share * rc.duty_copper_v2_per_w / bat.ocv_v.powi(2);
             let kappa_u = kappa_w * l.e_ref / t_ref;
             let eps = kappa_w * sg.rise_rate_mps2 * dt * rc.max_tractive_force_n;
