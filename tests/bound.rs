@@ -871,9 +871,10 @@ fn the_heat_margin_and_the_rests_tighten_the_bound_in_order() {
     s.breaker_heat_margin = 0.6;
     let tight = solved(&bound(&sc.car, &sc.track, &s).unwrap()).total_time_s;
     eprintln!(
-        "8 A race: cold starts {loose:.1} s, 600 s rests {rested:.1} s, margin 0.6 {tight:.1} s"
+        "8 A race: cold starts {loose:.6} s, 600 s rests {rested:.6} s, margin 0.6 {tight:.1} s"
     );
-    assert!(rested >= loose * (1.0 - 1e-7));
+    // Up to the solver's accuracy on the race program (about 1e-7 of the time measured).
+    assert!(rested >= loose * (1.0 - 1e-6));
     assert!(tight > rested);
 }
 

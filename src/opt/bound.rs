@@ -48,26 +48,29 @@
 //!   Pulse-and-glide is in this set (any `s_on`), so friction is charged per metre driven with
 //!   torque rather than at the pulse-at-the-current-limit rate of `k_T`.
 //! - **R4 losses.** The motor's electrical power `K_e ω I + R_a I²` is bounded term by term, each
-//!   term at the gear most favourable to it: the EMF of `T/a` at the best gear efficiency
-//!   (`α' = K_e/(a η_g η_c)` per joule of wheel work); the EMF of `I₀` in the top gear
+//!   term at the gear most favourable to it: the EMF of `T/a` at the efficiency of the gear
+//!   class that does the work (`α' = K_e/(a η_g η_c)` per joule of wheel work, nested classes
+//!   below); the EMF of `I₀` in the top gear
 //!   (`φ = K_e I₀ (G/r_w)_min/η_c` per metre of `s_on`); the copper `R_a (T/k_T)²` (valid since
 //!   `T/a + I₀ ≥ T/k_T` up to `T_max`) both in the lowest gear, `β ∫_on F² dt ≥ β W²/∫_on v ds`,
 //!   and at the duty limit: `K_e ω ≤ V_m ≤ V_b ≤ V̂` caps the reduction of any gear at
 //!   `V̂ r_w/(K_e v)`, so the copper loss is at least `κ (F v)²` with
 //!   `κ = R_a K_e²/(k_T² η_g² η_c V̂²)`, `∫_on κ (F v)² dt ≥ κ W²/t_on` (Cauchy–Schwarz; `V̂` the
 //!   segment's a-priori OCV). `E_cu` is at least either copper form (two rotated cones).
-//!   **Gear classes:** the gears split into the best-efficiency class `B` (the direct gear of a
-//!   hub) and the rest `O`, the work into `W = W_B + W_O`. The EMF term is
-//!   `α'_O W − (α'_O − α'_B) W_B` (`α'` at each class's best efficiency), and the lowest-gear
-//!   copper form becomes `β W²/D_on + (β_B − β) W_B²/D_B` with `β_B` the class `B`'s lowest gear
-//!   and `D_B ≤ D_on` its `∫ v ds`: valid because `W²/D_on ≤ W_O²/D_O + W_B²/D_B`
-//!   (Cauchy–Schwarz) for the true split, so the best efficiency costs the copper of its own
-//!   ratio. `W_B ≤ F_max,B s_on`. On kv40 this adds 1.0 % to the lap bound at 9.2 A, 1.4 % at
-//!   5 A. The controller's power balance is exact. Kernel lag: the kernel integrates power at the
+//!   **Nested gear classes:** class `k` holds the gears of at least the `k`-th best
+//!   efficiency `η_k` (the last holds them all), `W_k` their work (`W_1 ≤ W_2 ≤ … ≤ W`) and
+//!   `D_k ≤ D_{k+1} ≤ D_on` their `∫ v ds`. The EMF term is `α'_K W − Σ_k (α'_{k+1} − α'_k) W_k`
+//!   (`α'_k` at `η_k`: each joule of work is charged at its gear's efficiency or better) and the
+//!   lowest-gear copper form becomes `β W²/D_on + Σ_k (β_k − β_{k+1}) W_k²/D_k`, `β_k` of class
+//!   `k`'s lowest gear: valid because each gear's copper is at least its class's and
+//!   `Σ_{g∈k} W_g²/D_g ≥ W_k²/D_k` (Cauchy–Schwarz), so a good efficiency costs the copper of the
+//!   ratios that have it. `W_k ≤ F_max,k s_on`. On kv40 (hub efficiencies 0.95 in the direct gear,
+//!   0.88–0.90 else) this adds 1.3 % to the lap bound at 9.2 A, 1.8 % at 5 A.
+//!   The controller's power balance is exact. Kernel lag: the kernel integrates power at the
 //!   step-start speed while the work uses the step's mean speed; the EMF difference,
 //!   `F (F − R) h²/(2 m_eff)` per step, is absorbed into slightly smaller copper coefficients
 //!   (both forms, in the same proportion) and a term `−δ t`, `δ = α F_push² dt/(4 m_eff)`, with
-//!   `α` the larger of the two classes' (each step's work is at least its lag); the
+//!   `α` at the worst gear efficiency (each step's work is at least its lag); the
 //!   friction of a step is at least `φ (dx − a⁺ dt τ)` over its part `τ` in the segment (into
 //!   `δ`); and `(F v₀)² ≥ (F v̄)² − 2 a⁺ dt F² v̄` takes `2 κ a⁺ dt F_max W` off the duty form.
 //! - **R5 battery.** The open-circuit voltage and the resistance are taken at their most

@@ -78,19 +78,9 @@ pub struct RelaxedCar {
     /// Battery energy per joule of wheel work through the back-EMF of the affine bound,
     /// `K_e / (a η_g η_c)`.
     pub emf_j_per_wheel_j: f64,
-    /// The gears split in two classes by efficiency (R4): the *best* class (the gears of the best
-    /// efficiency) and the *other* class (the rest). Battery energy per joule of wheel work
-    /// through the back-EMF in the other class, `K_e / (a η_O η_c)` with `η_O` the other class's
-    /// best efficiency (equal to [`Self::emf_j_per_wheel_j`] when every gear is in the best
-    /// class).
-    pub other_emf_j_per_wheel_j: f64,
-    /// The same with `k_T` for `a` (the kernel-lag allowances of work in the other class).
-    pub other_battery_j_per_wheel_j: f64,
-    /// Copper loss coefficient of the best class's lowest gear, W/N² (at least
-    /// [`Self::copper_w_per_n2`]).
-    pub best_class_copper_w_per_n2: f64,
-    /// Largest wheel force per N·m in the best class, N/(N·m).
-    pub best_class_force_per_nm: f64,
+    /// Nested gear classes (R4), by efficiency from the best down: class `k` holds the gears of
+    /// at least its efficiency, and the last holds them all.
+    pub gear_classes: Vec<GearClass>,
     /// Battery energy per metre driven with torque, from the friction current in the top gear,
     /// `K_e I₀ (G/r_w)_min / η_c`, J/m.
     pub friction_j_per_m: f64,
@@ -155,20 +145,6 @@ impl RelaxedCar {
         if !(eta_g > 0.0 && fpn > 0.0) {
             return Err(BoundError::Car("the drivetrain transmits no force".into()));
         }
-        // The gear classes: best efficiency, and the rest.
-        let best: Vec<usize> = (0..car.gears.efficiency.len())
-            .filter(|&g| car.gears.efficiency[g] >= eta_g)
-            .collect();
-        let eta_other = (0..car.gears.efficiency.len())
-            .filter(|g| !best.contains(g))
-            .map(|g| car.gears.efficiency[g])
-            .fold(0.0, f64::max);
-        let eta_o = if eta_other > 0.0 { eta_other } else { eta_g };
-        let fpn_best = best
-            .iter()
-            .map(|&g| car.gears.force_per_nm[g])
-            .fold(0.0, f64::max);
-
         // Motor rad/s per m/s of car speed in the top gear.
         let omega_per_v_min = car
             .gears
@@ -183,6 +159,26 @@ impl RelaxedCar {
         };
         let ke = car.motor.back_emf_vs_per_rad;
         let ra = car.motor.armature_resistance_ohm;
+        // Nested gear classes: the gears of at least each distinct efficiency, best first.
+        let mut levels: Vec<f64> = car.gears.efficiency.clone();
+        levels.sort_by(|x, y| y.total_cmp(x));
+        levels.dedup();
+        let gear_classes: Vec<GearClass> = levels
+            .iter()
+            .map(|&eta| {
+                let fpn_k = (0..car.gears.efficiency.len())
+                    .filter(|&g| car.gears.efficiency[g] >= eta)
+                    .map(|g| car.gears.force_per_nm[g])
+                    .fold(0.0, f64::max);
+                GearClass {
+                    efficiency: eta,
+                    emf_j_per_wheel_j: ke / (slope * eta * eta_c),
+                    battery_j_per_wheel_j: ke / (k_t * eta * eta_c),
+                    copper_w_per_n2: ra / (k_t * fpn_k).powi(2),
+                    force_per_nm: fpn_k,
+                }
+            })
+            .collect();
 
         let (soc0, soc_r) = (settings.initial_soc, settings.reserve_soc);
         let bat = &car.battery;
@@ -240,10 +236,7 @@ impl RelaxedCar {
             torque_slope_nm_per_a: slope,
             friction_current_a: i0,
             emf_j_per_wheel_j: ke / (slope * eta_g * eta_c),
-            other_emf_j_per_wheel_j: ke / (slope * eta_o * eta_c),
-            other_battery_j_per_wheel_j: ke / (k_t * eta_o * eta_c),
-            best_class_copper_w_per_n2: ra / (k_t * fpn_best).powi(2),
-            best_class_force_per_nm: fpn_best,
+            gear_classes,
             friction_j_per_m: ke * i0 * omega_per_v_min / eta_c,
             duty_copper_v2_per_w: ra * ke * ke / (k_t * k_t * eta_g * eta_g * eta_c),
             ocv_max_v,
@@ -398,6 +391,22 @@ impl RelaxedCar {
             })
             .collect()
     }
+}
+
+/// A nested class of gears: those of at least `efficiency` (R4).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GearClass {
+    /// Least efficiency in the class (chain × hub).
+    pub efficiency: f64,
+    /// Battery energy per joule of wheel work through the back-EMF of the affine torque bound
+    /// at that efficiency, `K_e / (a η η_c)`.
+    pub emf_j_per_wheel_j: f64,
+    /// The same with `k_T` for `a`, `K_e / (k_T η η_c)` (the kernel-lag allowances).
+    pub battery_j_per_wheel_j: f64,
+    /// Copper loss coefficient of the class's lowest gear, `R_a / (k_T G η_g / r_w)²`, W/N².
+    pub copper_w_per_n2: f64,
+    /// Largest wheel force per N·m in the class, N/(N·m).
+    pub force_per_nm: f64,
 }
 
 /// The most favourable battery over a SOC range.

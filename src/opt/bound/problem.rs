@@ -44,10 +44,12 @@ pub(crate) mod var {
     pub const D_OFF: usize = 11;
     pub const CU: usize = 12;
     pub const U2: usize = 13;
-    pub const W_BEST: usize = 14;
-    pub const D_BEST: usize = 15;
-    pub const U_BEST: usize = 16;
-    pub const PER_SEGMENT: usize = 17;
+    /// Variables of every segment; then three per nested gear class but the last (all gears).
+    pub const BASE: usize = 14;
+    /// Offset of nested gear class `k`'s work (`j = 0`), `∫ v ds` (1) and `û_k ≥ Ŵ_k²/D̂_k` (2).
+    pub const fn class(k: usize, j: usize) -> usize {
+        BASE + 3 * k + j
+    }
 }
 
 /// Where every variable lives, and the reference values that scale them.
@@ -59,6 +61,8 @@ pub(crate) struct Layout {
     pub attacks: usize,
     /// Variables per attack.
     pub block: usize,
+    /// Variables per segment.
+    pub per_segment: usize,
     /// First checkpoint variable.
     pub checkpoint_base: usize,
     /// Checkpoints (over all attacks, in time order).
@@ -93,7 +97,7 @@ impl Layout {
 
     /// Column of variable `k` (see [`var`]) of segment `i` of attack `a`.
     pub fn seg(&self, a: usize, i: usize, k: usize) -> usize {
-        a * self.block + self.n + 1 + var::PER_SEGMENT * i + k
+        a * self.block + self.n + 1 + self.per_segment * i + k
     }
 
     /// Columns of the cumulative (charge, energy, ∫I²) at checkpoint `c`.
@@ -175,7 +179,10 @@ pub(crate) fn build(
     let n = grid.segments.len();
     let h = grid.step_m;
     let attacks = settings.attacks;
-    let block = n + 1 + var::PER_SEGMENT * n;
+    // The nested gear classes below the last (all gears), with variables of their own.
+    let classes = &rc.gear_classes[..rc.gear_classes.len().saturating_sub(1)];
+    let per_segment = var::BASE + 3 * classes.len();
+    let block = n + 1 + per_segment * n;
     let (per_chunk, chunks) = chunking(grid, settings);
     let mean_cap = grid.segments.iter().map(|s| s.mean_speed2_max).sum::<f64>() / n as f64;
     let v_ref = mean_cap.sqrt().max(1.0);
@@ -202,6 +209,7 @@ pub(crate) fn build(
         n,
         attacks,
         block,
+        per_segment,
         checkpoint_base: attacks * block,
         checkpoints: attacks * chunks,
         v_ref,
@@ -229,8 +237,12 @@ pub(crate) fn build(
     let v2 = v_ref * v_ref;
     let dt = settings.sim_dt_s;
     let alpha = rc.battery_j_per_wheel_j;
-    // The kernel-lag allowances cover work in either gear class: the larger α.
-    let alpha_lag = alpha.max(rc.other_battery_j_per_wheel_j);
+    // The kernel-lag allowances cover work in any gear: the largest α.
+    let alpha_lag = rc
+        .gear_classes
+        .iter()
+        .map(|c| c.battery_j_per_wheel_j)
+        .fold(alpha, f64::max);
     let eta_c = rc.controller_efficiency;
     // Copper coefficient after the kernel's lag: ρ/η_c − 1.5 α dt / (2 m_eff) (γ = 1), and the
     // part of it that cannot be absorbed, bounded with F ≤ F_max.
@@ -241,10 +253,16 @@ pub(crate) fn build(
         (0.0, -copper * rc.max_tractive_force_n.powi(2))
     };
     let beta_u = copper_pos * l.e_ref / (h * v_ref);
-    // The best class's extra copper over the lowest gear's: E_cu ≥ β u + (β_B − β) u_B is valid
-    // because W²/D_on ≤ W_O²/D_O + W_B²/D_B (Cauchy–Schwarz) for any split of the work.
-    let beta_ub = ((rc.best_class_copper_w_per_n2 - rc.copper_w_per_n2) / eta_c).max(0.0) * l.e_ref
-        / (h * v_ref);
+    // Each nested class's extra copper over the next wider one's:
+    // E_cu ≥ β u + Σ_k (β_k − β_{k+1}) u_k (see the module docs of the bound, R4).
+    let copper_of = |k: usize| {
+        rc.gear_classes
+            .get(k)
+            .map_or(rc.copper_w_per_n2, |c| c.copper_w_per_n2)
+    };
+    let beta_class: Vec<f64> = (0..classes.len())
+        .map(|k| ((copper_of(k) - copper_of(k + 1)) / eta_c).max(0.0) * l.e_ref / (h * v_ref))
+        .collect();
     let v0 = match settings.start {
         BoundStart::Standing => 0.0,
         BoundStart::Flying { speed_mps } => speed_mps,
@@ -255,15 +273,23 @@ pub(crate) fn build(
     // is at least this and is only bounded from above, so the expression stands in for it (it
     // may dip below zero by δ t when coasting, which only loosens the bound).
     let alpha_emf = rc.emf_j_per_wheel_j;
-    let alpha_other = rc.other_emf_j_per_wheel_j.max(alpha_emf);
     let phi_s = rc.friction_j_per_m * h / l.e_ref;
-    // The EMF term split by gear class: α'_O W − (α'_O − α'_B) W_B.
-    let energy_terms = vec![
-        (var::WORK, alpha_other),
-        (var::W_BEST, alpha_emf - alpha_other),
+    // The EMF term by nested gear class: α'_K W − Σ_k (α'_{k+1} − α'_k) W_k, α'_k at class k's
+    // efficiency (the widest class's is the worst).
+    let emf_of = |k: usize| {
+        rc.gear_classes
+            .get(k)
+            .map_or(alpha_emf, |c| c.emf_j_per_wheel_j)
+            .max(alpha_emf)
+    };
+    let mut energy_terms = vec![
+        (var::WORK, emf_of(rc.gear_classes.len().saturating_sub(1))),
         (var::S_ON, phi_s),
         (var::CU, 1.0),
     ];
+    for k in 0..classes.len() {
+        energy_terms.push((var::class(k, 0), emf_of(k) - emf_of(k + 1)));
+    }
     // δ of the old form (α W − δ t, valid on its own) for the a-priori SOC below.
     let energy_t_apriori: Vec<f64> = grid
         .segments
@@ -428,24 +454,34 @@ pub(crate) fn build(
                 Affine::var(col(var::U), 1.0),
                 Affine::var(col(var::D_ON), 1.0),
             );
-            cb.le(Affine::var(col(var::U), beta_u)
-                .plus(col(var::U_BEST), beta_ub)
-                .plus(col(var::CU), -1.0));
+            let mut copper_row = Affine::var(col(var::U), beta_u).plus(col(var::CU), -1.0);
+            for (k, &b) in beta_class.iter().enumerate() {
+                copper_row = copper_row.plus(col(var::class(k, 2)), b);
+            }
+            cb.le(copper_row);
             let bat = battery(a, i);
             segment_battery.push((bat.ocv_v, bat.resistance_ohm));
-            // Gear classes (R4): the best class's work W_B ≤ W is done with torque in that
-            // class, so at most F_max,B per metre of the on-distance, and its copper loss is at
-            // least β_B W_B²/D_B with D_B ≤ D_on its ∫ v ds.
-            let f_best = rc.max_motor_torque_nm * rc.best_class_force_per_nm * h / l.e_ref;
-            cb.le(Affine::var(col(var::W_BEST), -1.0));
-            cb.le(Affine::var(col(var::W_BEST), 1.0).plus(col(var::WORK), -1.0));
-            cb.le(Affine::var(col(var::W_BEST), 1.0).plus(col(var::S_ON), -f_best));
-            cb.le(Affine::var(col(var::D_BEST), 1.0).plus(col(var::D_ON), -1.0));
-            cb.rotated(
-                Affine::var(col(var::W_BEST), 1.0),
-                Affine::var(col(var::U_BEST), 1.0),
-                Affine::var(col(var::D_BEST), 1.0),
-            );
+            // Nested gear classes (R4): class k's work W_k ≤ W_{k+1} (≤ W) is done with torque
+            // in that class, at most F_max,k per metre of the on-distance; its ∫ v ds
+            // D_k ≤ D_{k+1} (≤ D_on); u_k ≥ W_k²/D_k.
+            for (k, c) in classes.iter().enumerate() {
+                let (w, d, u) = (var::class(k, 0), var::class(k, 1), var::class(k, 2));
+                let (w_up, d_up) = if k + 1 < classes.len() {
+                    (var::class(k + 1, 0), var::class(k + 1, 1))
+                } else {
+                    (var::WORK, var::D_ON)
+                };
+                let f_k = rc.max_motor_torque_nm * c.force_per_nm * h / l.e_ref;
+                cb.le(Affine::var(col(w), -1.0));
+                cb.le(Affine::var(col(w), 1.0).plus(col(w_up), -1.0));
+                cb.le(Affine::var(col(w), 1.0).plus(col(var::S_ON), -f_k));
+                cb.le(Affine::var(col(d), 1.0).plus(col(d_up), -1.0));
+                cb.rotated(
+                    Affine::var(col(w), 1.0),
+                    Affine::var(col(u), 1.0),
+                    Affine::var(col(d), 1.0),
+                );
+            }
             let kappa_w = copper_share * rc.duty_copper_v2_per_w / bat.ocv_v.powi(2);
             let kappa_u = kappa_w * l.e_ref / t_ref;
             let eps = kappa_w * sg.rise_rate_mps2 * dt * rc.max_tractive_force_n;
