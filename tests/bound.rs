@@ -907,6 +907,11 @@ fn the_optimisers_best_race_is_above_the_bound_it_reports() {
         b > 0.0 && b <= race,
         "bound {b} s above the best race {race} s"
     );
+    // The reported bound is the better of the plain and the partitioned one.
+    let plain = summary["bound_plain_s"].as_f64().unwrap();
+    let part = summary["bound_partition_s"].as_f64().unwrap();
+    assert!(summary["bound_partition_solves"].as_u64().unwrap() > 1);
+    assert_eq!(b, plain.max(part));
 }
 
 // ---------------------------------------------------------------------------------------------
