@@ -37,10 +37,25 @@ impl Battery {
     /// Pack open-circuit voltage and resistance at `soc` (0–1).
     #[inline]
     pub fn pack_at(&self, soc: f64) -> PackState {
+        let (i, t) = self.cell_ocv_v.axis().locate(soc);
+        self.pack_in(i, t)
+    }
+
+    /// [`Battery::pack_at`], trying the table's SOC segment `hint` first (the segment of the
+    /// previous step: SOC moves slowly, so it is nearly always the same). Returns the state and
+    /// the segment found, the next hint. The state equals `pack_at(soc)` bit for bit whatever the
+    /// hint ([`Axis::locate_near`]).
+    #[inline(always)]
+    pub fn pack_near(&self, hint: usize, soc: f64) -> (PackState, usize) {
+        let (i, t) = self.cell_ocv_v.axis().locate_near(hint, soc);
+        (self.pack_in(i, t), i)
+    }
+
+    #[inline(always)]
+    fn pack_in(&self, i: usize, t: f64) -> PackState {
         debug_assert!(self.cell_ocv_v.axis() == self.cell_resistance_ohm.axis());
         let ns = self.cells_in_series as f64;
         let np = self.strings_in_parallel as f64;
-        let (i, t) = self.cell_ocv_v.axis().locate(soc);
         let ocv = Axis::interpolate(self.cell_ocv_v.values(), i, t);
         let r = Axis::interpolate(self.cell_resistance_ohm.values(), i, t);
         PackState {

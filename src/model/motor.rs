@@ -29,6 +29,19 @@ impl Motor {
         self.torque_map.eval(current_a, rpm)
     }
 
+    /// [`Motor::torque_nm`], trying the map cell `hint` (current segment, speed segment) first;
+    /// returns the torque and the cell found, the next hint. The torque equals `torque_nm`'s bit
+    /// for bit whatever the hint ([`Table2::eval_near`]).
+    #[inline(always)]
+    pub fn torque_near_nm(
+        &self,
+        hint: (usize, usize),
+        current_a: f64,
+        rpm: f64,
+    ) -> (f64, (usize, usize)) {
+        self.torque_map.eval_near(hint, current_a, rpm)
+    }
+
     /// Terminal voltage, V, at current `current_a` and speed `omega_rad_s`.
     #[inline]
     pub fn voltage_v(&self, current_a: f64, omega_rad_s: f64) -> f64 {

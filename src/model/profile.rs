@@ -27,6 +27,18 @@ impl Profile {
         }
     }
 
+    /// Value at `distance_m`, searching the knots forward from segment `hint` (the segment of
+    /// the previous query: O(1) along a lap). Returns the value and the segment found, the next
+    /// hint. The value equals `at(distance_m)` bit for bit whatever the hint
+    /// ([`crate::model::table::Axis::locate_from`]).
+    #[inline(always)]
+    pub fn at_from(&self, hint: usize, distance_m: f64) -> (f64, usize) {
+        match self {
+            Profile::Constant(v) => (*v, hint),
+            Profile::Table(t) => t.eval_from(hint, distance_m),
+        }
+    }
+
     /// Largest value.
     pub fn max(&self) -> f64 {
         match self {

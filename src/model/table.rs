@@ -142,6 +142,11 @@ impl Axis {
     /// Like [`Axis::locate`], starting the search at segment `hint`: O(1) for a query that
     /// moves forward slowly (a car along its track). Falls back to `locate` when `x` lies before
     /// the hint.
+    ///
+    /// Exact: from the hint it steps to the segment `i` with `p_i ≤ x < p_{i+1}` (the last one
+    /// from `p_{last}` on), the one `locate` finds, and the fraction is `locate`'s expression
+    /// (its clamp at 0 cannot act there), so for any `x` but NaN the result equals `locate(x)`
+    /// bit for bit whatever the hint.
     #[inline(always)]
     pub fn locate_from(&self, hint: usize, x: f64) -> (usize, f64) {
         let p = &self.points;
@@ -154,6 +159,28 @@ impl Axis {
             i += 1;
         }
         let t = min((x - p[i]) * self.inv_width[i], 1.0);
+        (i, t)
+    }
+
+    /// Like [`Axis::locate`], trying segment `hint` first: O(1) for a query that stays in the
+    /// segment of the previous one, in either direction (a pack's SOC, a motor's speed). Falls
+    /// back to `locate` when `x` lies outside that segment.
+    ///
+    /// Exact: `hint` is accepted only when `x` lies in the segment that `locate` finds (segment
+    /// `i` holds `p_i ≤ x < p_{i+1}`, the first one everything below `p_1`, the last one everything
+    /// from `p_{last}` on), and the fraction is then computed by the same expression, so the
+    /// result equals `locate(x)` bit for bit whatever the hint.
+    #[inline(always)]
+    pub fn locate_near(&self, hint: usize, x: f64) -> (usize, f64) {
+        let p = &self.points;
+        let last_seg = p.len() - 2;
+        let i = hint.min(last_seg);
+        let from_start = i == 0 || x >= p[i];
+        let before_end = i == last_seg || x < p[i + 1];
+        if !(from_start && before_end) {
+            return self.locate(x);
+        }
+        let t = min(max((x - p[i]) * self.inv_width[i], 0.0), 1.0);
         (i, t)
     }
 
@@ -233,6 +260,15 @@ impl Table1 {
         Axis::interpolate(&self.values, i, t)
     }
 
+    /// Interpolated value at `x`, searching forward from segment `hint` ([`Axis::locate_from`]);
+    /// returns the value and the segment found, the hint for the next query. The value equals
+    /// [`Table1::eval`]'s whatever the hint.
+    #[inline(always)]
+    pub fn eval_from(&self, hint: usize, x: f64) -> (f64, usize) {
+        let (i, t) = self.axis.locate_from(hint, x);
+        (Axis::interpolate(&self.values, i, t), i)
+    }
+
     /// The axis.
     pub fn axis(&self) -> &Axis {
         &self.axis
@@ -289,6 +325,21 @@ impl Table2 {
     pub fn eval(&self, x: f64, y: f64) -> f64 {
         let (i, tx) = self.x.locate(x);
         let (j, ty) = self.y.locate(y);
+        self.bilinear(i, tx, j, ty)
+    }
+
+    /// Bilinear value at `(x, y)`, trying the cell `hint` (x segment, y segment) first
+    /// ([`Axis::locate_near`] on each axis); returns the value and the cell found, the hint for
+    /// the next query. The value equals [`Table2::eval`]'s whatever the hint.
+    #[inline(always)]
+    pub fn eval_near(&self, hint: (usize, usize), x: f64, y: f64) -> (f64, (usize, usize)) {
+        let (i, tx) = self.x.locate_near(hint.0, x);
+        let (j, ty) = self.y.locate_near(hint.1, y);
+        (self.bilinear(i, tx, j, ty), (i, j))
+    }
+
+    #[inline(always)]
+    fn bilinear(&self, i: usize, tx: f64, j: usize, ty: f64) -> f64 {
         let ny = self.y.points.len();
         let v = &self.values;
         let z00 = v[i * ny + j];
@@ -378,6 +429,34 @@ mod tests {
             let (i, t) = axis.locate_from(hint, x);
             assert_eq!((i, t), axis.locate(x), "x = {x}");
             hint = i;
+        }
+    }
+
+    #[test]
+    fn hinted_lookups_agree_with_locate_whatever_the_hint() {
+        let uneven: Vec<f64> = (0..40).map(|i| i as f64 * 5.0 + (i as f64).sin()).collect();
+        let uniform: Vec<f64> = (0..=20).map(|i| i as f64 * 0.05).collect();
+        for pts in [uneven, uniform] {
+            let axis = Axis::new("x", pts.clone()).unwrap();
+            let (lo, hi) = (pts[0] - 3.0, pts[pts.len() - 1] + 3.0);
+            let mut xs: Vec<f64> = (0..=2000)
+                .map(|k| lo + (hi - lo) * k as f64 / 2000.0)
+                .collect();
+            xs.extend_from_slice(&pts);
+            xs.push(f64::NAN);
+            for &x in &xs {
+                let want = axis.locate(x);
+                for hint in 0..pts.len() + 2 {
+                    let got = axis.locate_near(hint, x);
+                    assert_eq!(got.0, want.0, "x = {x}, hint {hint}");
+                    assert_eq!(got.1.to_bits(), want.1.to_bits(), "x = {x}, hint {hint}");
+                    if !x.is_nan() {
+                        let got = axis.locate_from(hint, x);
+                        assert_eq!(got.0, want.0, "x = {x}, hint {hint}");
+                        assert_eq!(got.1.to_bits(), want.1.to_bits(), "x = {x}, hint {hint}");
+                    }
+                }
+            }
         }
     }
 

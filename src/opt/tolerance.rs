@@ -57,19 +57,35 @@ pub struct Nudged<'a, L> {
     pub delta_mps: f64,
 }
 
-impl<L: LapStrategy> LapStrategy for Nudged<'_, L> {
+impl<L> Nudged<'_, L> {
+    /// The plan's target `v`, m/s, at `distance_m` with the nudge applied.
     #[inline]
-    fn target_speed_mps(&self, distance_m: f64) -> f64 {
-        let v = self.base.target_speed_mps(distance_m);
+    fn nudge(&self, v: f64, distance_m: f64) -> f64 {
         if distance_m >= self.from_m && distance_m < self.to_m {
             (v + self.delta_mps).max(0.0)
         } else {
             v
         }
     }
+}
+
+impl<L: LapStrategy> LapStrategy for Nudged<'_, L> {
+    #[inline]
+    fn target_speed_mps(&self, distance_m: f64) -> f64 {
+        self.nudge(self.base.target_speed_mps(distance_m), distance_m)
+    }
     #[inline]
     fn battery_current_cap_a(&self, distance_m: f64) -> Option<f64> {
         self.base.battery_current_cap_a(distance_m)
+    }
+    #[inline]
+    fn target_speed_from(&self, hint: usize, distance_m: f64) -> (f64, usize) {
+        let (v, i) = self.base.target_speed_from(hint, distance_m);
+        (self.nudge(v, distance_m), i)
+    }
+    #[inline]
+    fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize) {
+        self.base.battery_current_cap_from(hint, distance_m)
     }
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {

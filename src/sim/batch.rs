@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 use super::lap::LapSummary;
 use super::step::{
-    Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, Strategy, Totals, step,
+    Hints, Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, Strategy, Totals, step,
 };
 use crate::model::Car;
 use crate::model::breaker::BreakerState;
@@ -290,6 +290,23 @@ impl LapStrategy for LaneStrategy<'_> {
         })
     }
 
+    #[inline(always)]
+    fn target_speed_from(&self, hint: usize, distance_m: f64) -> (f64, usize) {
+        let (i, t) = self.target_axis.locate_from(hint, distance_m);
+        (Axis::interpolate(self.target_mps, i, t), i)
+    }
+
+    #[inline(always)]
+    fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize) {
+        match self.cap_axis {
+            None => (None, hint),
+            Some(a) => {
+                let (i, t) = a.locate_from(hint, distance_m);
+                (Some(Axis::interpolate(self.cap_a, i, t)), i)
+            }
+        }
+    }
+
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         let d = input.distance_m;
@@ -456,8 +473,6 @@ soa! {
         still_s: f64,
         /// Lap status.
         status: LapStatus,
-        /// Track segment hint.
-        track_segment: u32,
         /// J.
         battery_energy_j: f64,
         /// C.
@@ -509,7 +524,8 @@ impl StateChunk<'_> {
             shift_until_s: self.shift_until_s[j],
             still_s: self.still_s[j],
             status: self.status[j],
-            track_segment: self.track_segment[j] as usize,
+            // Hints are not stored: they never change a result (see `Hints`).
+            hints: Hints::default(),
             totals: Totals {
                 battery_energy_j: self.battery_energy_j[j],
                 charge_c: self.charge_c[j],
@@ -540,7 +556,6 @@ impl StateChunk<'_> {
         self.shift_until_s[j] = st.shift_until_s;
         self.still_s[j] = st.still_s;
         self.status[j] = st.status;
-        self.track_segment[j] = st.track_segment as u32;
         let t = &st.totals;
         self.battery_energy_j[j] = t.battery_energy_j;
         self.charge_c[j] = t.charge_c;

@@ -71,11 +71,21 @@ pub struct Strategy<S> {
 
 /// What a simulator asks of a strategy at each step. The owned [`Strategy`] implements it, and
 /// so does the batch simulator's light per-lane view over a population's shared arrays.
+///
+/// The `_from` forms take the profile segment where the previous query landed as a search hint
+/// and return the segment they found; their value must not depend on the hint (it is the plain
+/// form's value), so that a lane's results do not depend on where its hints start.
 pub trait LapStrategy {
     /// Target speed at `distance_m`, m/s.
     fn target_speed_mps(&self, distance_m: f64) -> f64;
     /// Battery-current cap at `distance_m`, A; `None` for the controller's default limit.
     fn battery_current_cap_a(&self, distance_m: f64) -> Option<f64>;
+    /// [`LapStrategy::target_speed_mps`], searching from profile segment `hint`; returns the
+    /// target, m/s, and the segment found.
+    fn target_speed_from(&self, hint: usize, distance_m: f64) -> (f64, usize);
+    /// [`LapStrategy::battery_current_cap_a`], searching from profile segment `hint`; returns
+    /// the cap, A, and the segment found.
+    fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize);
     /// The gear the shift strategy proposes.
     fn propose_gear(&self, input: &ShiftInput) -> usize;
 }
@@ -90,6 +100,20 @@ impl<S: ShiftPolicy> LapStrategy for Strategy<S> {
         self.battery_current_cap_a
             .as_ref()
             .map(|c| c.at(distance_m))
+    }
+    #[inline(always)]
+    fn target_speed_from(&self, hint: usize, distance_m: f64) -> (f64, usize) {
+        self.target_speed_mps.at_from(hint, distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize) {
+        match &self.battery_current_cap_a {
+            None => (None, hint),
+            Some(c) => {
+                let (v, i) = c.at_from(hint, distance_m);
+                (Some(v), i)
+            }
+        }
     }
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
@@ -182,10 +206,41 @@ pub struct LaneState {
     pub still_s: f64,
     /// Lap status.
     pub status: LapStatus,
-    /// Profile segment of the last track lookup (a search hint).
-    pub track_segment: usize,
+    /// Where the last step's table lookups landed (search hints for the next step).
+    pub hints: Hints,
     /// Totals.
     pub totals: Totals,
+}
+
+/// The segment of each table where the lane's previous lookup landed, where the next lookup
+/// starts its search: the track profile and the strategy's profiles by distance (the car moves
+/// forward a fraction of a segment per step), the cell table by SOC and the motor map by current
+/// and speed (they move by a fraction of a segment per step but for a shift or a change of
+/// drive).
+///
+/// **Hints never change a result.** Each hinted lookup ([`Axis::locate_from`],
+/// [`Axis::locate_near`]) accepts its hint only when the query lies in the very segment a search
+/// from scratch finds, and otherwise searches from scratch; the value is then computed by the
+/// same expression. So a lane's results are the same bits whatever its hints hold — hints are
+/// not part of the physical state, the batch simulator does not store them between runs, and a
+/// state loaded with [`Hints::default`] continues exactly.
+///
+/// [`Axis::locate_from`]: crate::model::table::Axis::locate_from
+/// [`Axis::locate_near`]: crate::model::table::Axis::locate_near
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Hints {
+    /// Track profile segment.
+    pub track: u32,
+    /// Target-speed profile segment.
+    pub target: u32,
+    /// Current-cap profile segment.
+    pub cap: u32,
+    /// Cell table segment (by SOC).
+    pub soc: u32,
+    /// Motor map segment along the current axis.
+    pub motor_current: u32,
+    /// Motor map segment along the speed axis.
+    pub motor_speed: u32,
 }
 
 /// How a lap starts: the battery and breaker state carried in, and the speed.
@@ -312,7 +367,7 @@ impl LaneState {
             shift_until_s: f64::NEG_INFINITY,
             still_s: 0.0,
             status: LapStatus::Running,
-            track_segment: 0,
+            hints: Hints::default(),
             totals: Totals {
                 min_battery_voltage_v: pack.ocv_v,
                 max_breaker_heat: heat,
@@ -340,13 +395,16 @@ pub fn step<L: LapStrategy>(
     let dt = k.dt_s;
     let s = st.distance_m;
     let v = st.speed_mps;
-    let (road, segment) = track.at_from(st.track_segment, s);
-    st.track_segment = segment;
+    let hints = &mut st.hints;
+    let (road, segment) = track.at_from(hints.track as usize, s);
+    hints.track = segment as u32;
     r.road = road;
 
     // Driver: target speed, capped by the cornering envelope; PID → current demand.
     let envelope = road.speed_limit_mps;
-    let target = min(strategy.target_speed_mps(s), envelope);
+    let (strategy_target, segment) = strategy.target_speed_from(hints.target as usize, s);
+    hints.target = segment as u32;
+    let target = min(strategy_target, envelope);
     r.target_mps = target;
     let demand = car
         .driver
@@ -373,11 +431,12 @@ pub fn step<L: LapStrategy>(
     let omega = rpm * RPM_TO_RAD_PER_S;
 
     // Controller and motor.
-    let pack = car.battery.pack_at(st.soc);
+    let (pack, segment) = car.battery.pack_near(st.hints.soc as usize, st.soc);
+    st.hints.soc = segment as u32;
     let drive = !st.breaker_open && st.time_s >= st.shift_until_s;
-    let cap = strategy
-        .battery_current_cap_a(s)
-        .unwrap_or(car.controller.battery_current_limit_a);
+    let (cap, segment) = strategy.battery_current_cap_from(st.hints.cap as usize, s);
+    st.hints.cap = segment as u32;
+    let cap = cap.unwrap_or(car.controller.battery_current_limit_a);
     let elec = if drive {
         car.controller
             .deliver(&car.motor, &pack, demand, omega, cap)
@@ -391,7 +450,14 @@ pub fn step<L: LapStrategy>(
     r.elec = elec;
     // The hub's freewheel passes only positive torque.
     let torque = if elec.motor_current_a > 0.0 {
-        max(car.motor.torque_nm(elec.motor_current_a, rpm), 0.0)
+        let hint = (
+            st.hints.motor_current as usize,
+            st.hints.motor_speed as usize,
+        );
+        let (torque, (i, j)) = car.motor.torque_near_nm(hint, elec.motor_current_a, rpm);
+        st.hints.motor_current = i as u32;
+        st.hints.motor_speed = j as u32;
+        max(torque, 0.0)
     } else {
         0.0
     };
