@@ -4,7 +4,7 @@
 //! and the coulomb count `SOC = SOC₀ − ∫ I dt / (3600 · N_p · Ah_cell)`. Positive current is
 //! discharge.
 
-use super::table::{Axis, Table1};
+use super::table::Table1;
 
 /// A pack of identical cells, `cells_in_series` × `strings_in_parallel`.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,7 +44,7 @@ impl Battery {
     /// [`Battery::pack_at`], trying the table's SOC segment `hint` first (the segment of the
     /// previous step: SOC moves slowly, so it is nearly always the same). Returns the state and
     /// the segment found, the next hint. The state equals `pack_at(soc)` bit for bit whatever the
-    /// hint ([`Axis::locate_near`]).
+    /// hint ([`super::table::Axis::locate_near`]).
     #[inline(always)]
     pub fn pack_near(&self, hint: usize, soc: f64) -> (PackState, usize) {
         let (i, t) = self.cell_ocv_v.axis().locate_near(hint, soc);
@@ -56,8 +56,8 @@ impl Battery {
         debug_assert!(self.cell_ocv_v.axis() == self.cell_resistance_ohm.axis());
         let ns = self.cells_in_series as f64;
         let np = self.strings_in_parallel as f64;
-        let ocv = Axis::interpolate(self.cell_ocv_v.values(), i, t);
-        let r = Axis::interpolate(self.cell_resistance_ohm.values(), i, t);
+        let ocv = self.cell_ocv_v.interpolate(i, t);
+        let r = self.cell_resistance_ohm.interpolate(i, t);
         PackState {
             ocv_v: ns * ocv,
             resistance_ohm: ns * r / np + self.extra_resistance_ohm,

@@ -55,12 +55,23 @@ pub enum TableError {
     },
 }
 
+/// One segment `[p_i, p_{i+1}]` of an axis: what a lookup in it reads, side by side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
+    /// p_i.
+    start: f64,
+    /// p_{i+1}.
+    end: f64,
+    /// 1 / (p_{i+1} − p_i), so that a lookup multiplies instead of dividing.
+    inv_width: f64,
+}
+
 /// A strictly increasing axis with an O(1) segment finder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
     points: Vec<f64>,
-    /// 1 / (p[i+1] − p[i]) per segment, so that a lookup multiplies instead of dividing.
-    inv_width: Vec<f64>,
+    /// One per segment (one fewer than the points).
+    segments: Vec<Segment>,
     /// For a uniform axis, 1 / spacing: the segment index is computed directly.
     uniform_inv: Option<f64>,
     /// 1 / bucket width.
@@ -109,7 +120,14 @@ impl Axis {
             }
             bucket_segment.push(seg as u32);
         }
-        let inv_width: Vec<f64> = points.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        let segments_of_axis: Vec<Segment> = points
+            .windows(2)
+            .map(|w| Segment {
+                start: w[0],
+                end: w[1],
+                inv_width: 1.0 / (w[1] - w[0]),
+            })
+            .collect();
         let h = span / segments as f64;
         let uniform = points
             .iter()
@@ -117,7 +135,7 @@ impl Axis {
             .all(|(i, &p)| (p - (points[0] + i as f64 * h)).abs() <= 1e-12 * span.max(1.0));
         Ok(Self {
             points,
-            inv_width,
+            segments: segments_of_axis,
             uniform_inv: uniform.then_some(1.0 / h),
             bucket_inv: 1.0 / width,
             bucket_segment,
@@ -149,16 +167,18 @@ impl Axis {
     /// bit for bit whatever the hint.
     #[inline(always)]
     pub fn locate_from(&self, hint: usize, x: f64) -> (usize, f64) {
-        let p = &self.points;
-        let last_seg = p.len() - 2;
+        let segments = self.segments.as_slice();
+        let last_seg = segments.len() - 1;
         let mut i = hint.min(last_seg);
-        if x < p[i] {
-            return self.locate(x);
+        let mut seg = segments[i];
+        if x < seg.start {
+            return self.locate_cold(x);
         }
-        while i < last_seg && x >= p[i + 1] {
+        while x >= seg.end && i < last_seg {
             i += 1;
+            seg = segments[i];
         }
-        let t = min((x - p[i]) * self.inv_width[i], 1.0);
+        let t = min((x - seg.start) * seg.inv_width, 1.0);
         (i, t)
     }
 
@@ -172,15 +192,16 @@ impl Axis {
     /// result equals `locate(x)` bit for bit whatever the hint.
     #[inline(always)]
     pub fn locate_near(&self, hint: usize, x: f64) -> (usize, f64) {
-        let p = &self.points;
-        let last_seg = p.len() - 2;
+        let segments = self.segments.as_slice();
+        let last_seg = segments.len() - 1;
         let i = hint.min(last_seg);
-        let from_start = i == 0 || x >= p[i];
-        let before_end = i == last_seg || x < p[i + 1];
+        let seg = segments[i];
+        let from_start = x >= seg.start || i == 0;
+        let before_end = x < seg.end || i == last_seg;
         if !(from_start && before_end) {
-            return self.locate(x);
+            return self.locate_cold(x);
         }
-        let t = min(max((x - p[i]) * self.inv_width[i], 0.0), 1.0);
+        let t = min(max((x - seg.start) * seg.inv_width, 0.0), 1.0);
         (i, t)
     }
 
@@ -212,15 +233,35 @@ impl Axis {
                 i
             }
         };
-        let t = min(max((x - p[i]) * self.inv_width[i], 0.0), 1.0);
+        let seg = self.segments[i];
+        let t = min(max((x - seg.start) * seg.inv_width, 0.0), 1.0);
         (i, t)
     }
 
     /// Linear interpolation of `values` (one per axis point) at segment `i`, fraction `t`.
     #[inline]
     pub fn interpolate(values: &[f64], i: usize, t: f64) -> f64 {
-        values[i] + t * (values[i + 1] - values[i])
+        let ends = &values[i..i + 2];
+        ends[0] + t * (ends[1] - ends[0])
     }
+
+    /// The search from scratch behind the hinted lookups, kept out of their inlined fast path.
+    #[cold]
+    #[inline(never)]
+    fn locate_cold(&self, x: f64) -> (usize, f64) {
+        self.locate(x)
+    }
+}
+
+/// One segment of a [`Table1`]: the value at its start and the rise to its end, so that an
+/// interpolation reads one record. `start + t · rise` is [`Axis::interpolate`]'s expression with
+/// its subtraction done once, ahead: the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Span {
+    /// y_i.
+    start: f64,
+    /// y_{i+1} − y_i.
+    rise: f64,
 }
 
 /// y(x), piecewise linear, clamped to the end values outside the axis.
@@ -228,6 +269,8 @@ impl Axis {
 pub struct Table1 {
     axis: Axis,
     values: Vec<f64>,
+    /// One per segment.
+    spans: Vec<Span>,
 }
 
 impl Table1 {
@@ -247,9 +290,17 @@ impl Table1 {
                 value,
             });
         }
+        let spans = y
+            .windows(2)
+            .map(|w| Span {
+                start: w[0],
+                rise: w[1] - w[0],
+            })
+            .collect();
         Ok(Self {
             axis: Axis::new(x_name, x)?,
             values: y,
+            spans,
         })
     }
 
@@ -257,7 +308,14 @@ impl Table1 {
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
         let (i, t) = self.axis.locate(x);
-        Axis::interpolate(&self.values, i, t)
+        self.interpolate(i, t)
+    }
+
+    /// Interpolated value at fraction `t` of segment `i` (as [`Axis::locate`] gives them).
+    #[inline(always)]
+    pub fn interpolate(&self, i: usize, t: f64) -> f64 {
+        let span = self.spans[i];
+        span.start + t * span.rise
     }
 
     /// Interpolated value at `x`, searching forward from segment `hint` ([`Axis::locate_from`]);
@@ -266,7 +324,7 @@ impl Table1 {
     #[inline(always)]
     pub fn eval_from(&self, hint: usize, x: f64) -> (f64, usize) {
         let (i, t) = self.axis.locate_from(hint, x);
-        (Axis::interpolate(&self.values, i, t), i)
+        (self.interpolate(i, t), i)
     }
 
     /// The axis.

@@ -5,7 +5,7 @@
 //! constant on each segment and `∫ m g sin θ ds = m g Δz` holds exactly. Distance is measured
 //! along the road from the start/finish line; lookups wrap around the lap.
 
-use super::table::{Axis, Table1, TableError};
+use super::table::{Table1, TableError};
 
 /// A named corner (from the shipped corner table).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -57,14 +57,21 @@ pub struct Track {
     pub length_m: f64,
     /// Elevation by distance (nodes include the closing node at `length_m`).
     elevation: Table1,
-    /// sin θ per segment.
-    sin_grade: Vec<f64>,
-    /// cos θ per segment.
-    cos_grade: Vec<f64>,
+    /// The grade of each segment.
+    grades: Vec<Grade>,
     /// Optional cornering limit.
     pub corner_limit: Option<CornerLimit>,
     /// Named corners (may be empty).
     pub corners: Vec<Corner>,
+}
+
+/// The grade of one profile segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Grade {
+    /// sin θ.
+    sin: f64,
+    /// cos θ.
+    cos: f64,
 }
 
 /// Why a track could not be built.
@@ -99,7 +106,7 @@ impl Track {
         s.push(length_m);
         z.push(z[0]);
         let elevation = Table1::new("distance_m", s, z)?;
-        let (mut sin_grade, mut cos_grade) = (Vec::new(), Vec::new());
+        let mut grades = Vec::new();
         let (xs, zs) = (elevation.axis().points(), elevation.values());
         for i in 0..xs.len() - 1 {
             let sin = (zs[i + 1] - zs[i]) / (xs[i + 1] - xs[i]);
@@ -110,14 +117,15 @@ impl Track {
                     xs[i + 1]
                 )));
             }
-            sin_grade.push(sin);
-            cos_grade.push((1.0 - sin * sin).sqrt());
+            grades.push(Grade {
+                sin,
+                cos: (1.0 - sin * sin).sqrt(),
+            });
         }
         Ok(Self {
             length_m,
             elevation,
-            sin_grade,
-            cos_grade,
+            grades,
             corner_limit: None,
             corners: Vec::new(),
         })
@@ -162,12 +170,13 @@ impl Track {
         // The envelope shares the profile's nodes: one lookup serves both.
         let speed_limit_mps = match &self.corner_limit {
             None => f64::INFINITY,
-            Some(c) => Axis::interpolate(c.envelope_mps.values(), i, t),
+            Some(c) => c.envelope_mps.interpolate(i, t),
         };
+        let grade = self.grades[i];
         TrackPoint {
-            elevation_m: Axis::interpolate(self.elevation.values(), i, t),
-            sin_grade: self.sin_grade[i],
-            cos_grade: self.cos_grade[i],
+            elevation_m: self.elevation.interpolate(i, t),
+            sin_grade: grade.sin,
+            cos_grade: grade.cos,
             speed_limit_mps,
         }
     }
