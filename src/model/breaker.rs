@@ -49,12 +49,19 @@ pub struct BreakerState {
     pub slow: f64,
 }
 
-/// Per-step factors for a fixed step length: the decays `e^{−h/τ}` and the reciprocals that
-/// turn the step's divisions into multiplications.
+/// Per-step factors for a fixed step length: the decays `e^{−h/τ}`, their complements and the
+/// reciprocals, so that a step only multiplies (the complements are the same subtractions the
+/// step made before, done once: the same bits).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BreakerDecay {
     fast: f64,
     slow: f64,
+    /// 1 − `fast`.
+    fast_gain: f64,
+    /// 1 − `slow`.
+    slow_gain: f64,
+    /// 1 − the fast share: the slow node's share of the heating.
+    slow_share: f64,
     inv_rated: f64,
     inv_trip: f64,
 }
@@ -62,9 +69,14 @@ pub struct BreakerDecay {
 impl Breaker {
     /// Decay factors `e^{−h/τ}` for a step of `h_s` seconds.
     pub fn decay(&self, h_s: f64) -> BreakerDecay {
+        let fast = (-h_s / self.fast_time_constant_s).exp();
+        let slow = (-h_s / self.slow_time_constant_s).exp();
         BreakerDecay {
-            fast: (-h_s / self.fast_time_constant_s).exp(),
-            slow: (-h_s / self.slow_time_constant_s).exp(),
+            fast,
+            slow,
+            fast_gain: 1.0 - fast,
+            slow_gain: 1.0 - slow,
+            slow_share: 1.0 - self.fast_share,
             inv_rated: 1.0 / self.rated_current_a,
             inv_trip: 1.0 / self.trip_threshold(),
         }
@@ -88,8 +100,8 @@ impl Breaker {
     pub fn heat(&self, st: &mut BreakerState, current_a: f64, d: &BreakerDecay) -> f64 {
         let k = current_a * d.inv_rated;
         let k2 = k * k;
-        st.fast = st.fast * d.fast + self.fast_share * k2 * (1.0 - d.fast);
-        st.slow = st.slow * d.slow + (1.0 - self.fast_share) * k2 * (1.0 - d.slow);
+        st.fast = st.fast * d.fast + self.fast_share * k2 * d.fast_gain;
+        st.slow = st.slow * d.slow + d.slow_share * k2 * d.slow_gain;
         (st.fast + st.slow) * d.inv_trip
     }
 

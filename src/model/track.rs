@@ -57,21 +57,25 @@ pub struct Track {
     pub length_m: f64,
     /// Elevation by distance (nodes include the closing node at `length_m`).
     elevation: Table1,
-    /// The grade of each segment.
-    grades: Vec<Grade>,
+    /// Grade and elevation of each segment (the elevation as `elevation` interpolates it).
+    segments: Vec<Segment>,
     /// Optional cornering limit.
     pub corner_limit: Option<CornerLimit>,
     /// Named corners (may be empty).
     pub corners: Vec<Corner>,
 }
 
-/// The grade of one profile segment.
+/// What the road is on one profile segment, side by side for one read per step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Grade {
+struct Segment {
     /// sin θ.
     sin: f64,
     /// cos θ.
     cos: f64,
+    /// Elevation at the start, m.
+    elevation_m: f64,
+    /// Rise to the end, m (`elevation_m + t · rise_m` is the profile's interpolation).
+    rise_m: f64,
 }
 
 /// Why a track could not be built.
@@ -106,7 +110,7 @@ impl Track {
         s.push(length_m);
         z.push(z[0]);
         let elevation = Table1::new("distance_m", s, z)?;
-        let mut grades = Vec::new();
+        let mut segments = Vec::new();
         let (xs, zs) = (elevation.axis().points(), elevation.values());
         for i in 0..xs.len() - 1 {
             let sin = (zs[i + 1] - zs[i]) / (xs[i + 1] - xs[i]);
@@ -117,15 +121,17 @@ impl Track {
                     xs[i + 1]
                 )));
             }
-            grades.push(Grade {
+            segments.push(Segment {
                 sin,
                 cos: (1.0 - sin * sin).sqrt(),
+                elevation_m: zs[i],
+                rise_m: zs[i + 1] - zs[i],
             });
         }
         Ok(Self {
             length_m,
             elevation,
-            grades,
+            segments,
             corner_limit: None,
             corners: Vec::new(),
         })
@@ -172,11 +178,11 @@ impl Track {
             None => f64::INFINITY,
             Some(c) => c.envelope_mps.interpolate(i, t),
         };
-        let grade = self.grades[i];
+        let seg = self.segments[i];
         TrackPoint {
-            elevation_m: self.elevation.interpolate(i, t),
-            sin_grade: grade.sin,
-            cos_grade: grade.cos,
+            elevation_m: seg.elevation_m + t * seg.rise_m,
+            sin_grade: seg.sin,
+            cos_grade: seg.cos,
             speed_limit_mps,
         }
     }
