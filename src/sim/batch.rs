@@ -635,10 +635,12 @@ pub fn run_to_end<L: LapStrategy>(
     st: &mut LaneState,
 ) -> u64 {
     let mut steps = 0;
-    while st.status == LapStatus::Running {
-        step(car, track, k, lane, strategy, st);
+    let mut local = *st;
+    while local.status == LapStatus::Running {
+        step(car, track, k, lane, strategy, &mut local);
         steps += 1;
     }
+    *st = local;
     steps
 }
 
