@@ -345,6 +345,23 @@ pub struct Table2 {
     x: Axis,
     y: Axis,
     values: Vec<f64>,
+    /// One per cell, row-major (`(nx − 1) · (ny − 1)`).
+    cells: Vec<Cell>,
+}
+
+/// One cell `[x_i, x_{i+1}] × [y_j, y_{j+1}]` of a [`Table2`]: the values at its two lower
+/// corners and the rises along y to the upper ones, so that a lookup reads one record. The
+/// rises are the subtractions the bilinear form makes, done ahead: the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Cell {
+    /// z(x_i, y_j).
+    z00: f64,
+    /// z(x_i, y_{j+1}) − z(x_i, y_j).
+    rise0: f64,
+    /// z(x_{i+1}, y_j).
+    z10: f64,
+    /// z(x_{i+1}, y_{j+1}) − z(x_{i+1}, y_j).
+    rise1: f64,
 }
 
 impl Table2 {
@@ -371,10 +388,24 @@ impl Table2 {
                 value,
             });
         }
+        let (nx, ny) = (x.len(), y.len());
+        let mut cells = Vec::with_capacity(nx.saturating_sub(1) * ny.saturating_sub(1));
+        for i in 0..nx.saturating_sub(1) {
+            for j in 0..ny.saturating_sub(1) {
+                let z = |a: usize, b: usize| values[a * ny + b];
+                cells.push(Cell {
+                    z00: z(i, j),
+                    rise0: z(i, j + 1) - z(i, j),
+                    z10: z(i + 1, j),
+                    rise1: z(i + 1, j + 1) - z(i + 1, j),
+                });
+            }
+        }
         Ok(Self {
             x: Axis::new(x_name, x)?,
             y: Axis::new(y_name, y)?,
             values,
+            cells,
         })
     }
 
@@ -398,14 +429,9 @@ impl Table2 {
 
     #[inline(always)]
     fn bilinear(&self, i: usize, tx: f64, j: usize, ty: f64) -> f64 {
-        let ny = self.y.points.len();
-        let v = &self.values;
-        let z00 = v[i * ny + j];
-        let z01 = v[i * ny + j + 1];
-        let z10 = v[(i + 1) * ny + j];
-        let z11 = v[(i + 1) * ny + j + 1];
-        let z0 = z00 + ty * (z01 - z00);
-        let z1 = z10 + ty * (z11 - z10);
+        let cell = self.cells[i * (self.y.points.len() - 1) + j];
+        let z0 = cell.z00 + ty * cell.rise0;
+        let z1 = cell.z10 + ty * cell.rise1;
         z0 + tx * (z1 - z0)
     }
 
