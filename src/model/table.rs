@@ -3,6 +3,10 @@
 //! Both are exact at their nodes. Lookups are O(1): each axis keeps a uniform bucket index that
 //! points at the segment containing the bucket's start, so a query needs one multiplication and at
 //! most a few comparisons even on a non-uniform axis (the Suzuka profile is spaced 5.00–5.01 m).
+//! The step kernel's lookups are cheaper still: they start from the segment where the previous
+//! step's lookup landed ([`Axis::locate_from`], [`Axis::locate_near`]), which nearly always holds
+//! the query, and return exactly what a search from scratch returns. Each segment (and each cell
+//! of a 2-D table) is one record, so a lookup reads one place.
 
 use thiserror::Error;
 
