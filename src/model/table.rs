@@ -3,6 +3,10 @@
 //! Both are exact at their nodes. Lookups are O(1): each axis keeps a uniform bucket index that
 //! points at the segment containing the bucket's start, so a query needs one multiplication and at
 //! most a few comparisons even on a non-uniform axis (the Suzuka profile is spaced 5.00–5.01 m).
+//! The step kernel's lookups are cheaper still: they start from the segment where the previous
+//! step's lookup landed ([`Axis::locate_from`], [`Axis::locate_near`]), which nearly always holds
+//! the query, and return exactly what a search from scratch returns. Each segment (and each cell
+//! of a 2-D table) is one record, so a lookup reads one place.
 
 use thiserror::Error;
 
@@ -55,12 +59,23 @@ pub enum TableError {
     },
 }
 
+/// One segment `[p_i, p_{i+1}]` of an axis: what a lookup in it reads, side by side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
+    /// p_i.
+    start: f64,
+    /// p_{i+1}.
+    end: f64,
+    /// 1 / (p_{i+1} − p_i), so that a lookup multiplies instead of dividing.
+    inv_width: f64,
+}
+
 /// A strictly increasing axis with an O(1) segment finder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
     points: Vec<f64>,
-    /// 1 / (p[i+1] − p[i]) per segment, so that a lookup multiplies instead of dividing.
-    inv_width: Vec<f64>,
+    /// One per segment (one fewer than the points).
+    segments: Vec<Segment>,
     /// For a uniform axis, 1 / spacing: the segment index is computed directly.
     uniform_inv: Option<f64>,
     /// 1 / bucket width.
@@ -109,7 +124,14 @@ impl Axis {
             }
             bucket_segment.push(seg as u32);
         }
-        let inv_width: Vec<f64> = points.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        let segments_of_axis: Vec<Segment> = points
+            .windows(2)
+            .map(|w| Segment {
+                start: w[0],
+                end: w[1],
+                inv_width: 1.0 / (w[1] - w[0]),
+            })
+            .collect();
         let h = span / segments as f64;
         let uniform = points
             .iter()
@@ -117,7 +139,7 @@ impl Axis {
             .all(|(i, &p)| (p - (points[0] + i as f64 * h)).abs() <= 1e-12 * span.max(1.0));
         Ok(Self {
             points,
-            inv_width,
+            segments: segments_of_axis,
             uniform_inv: uniform.then_some(1.0 / h),
             bucket_inv: 1.0 / width,
             bucket_segment,
@@ -142,18 +164,48 @@ impl Axis {
     /// Like [`Axis::locate`], starting the search at segment `hint`: O(1) for a query that
     /// moves forward slowly (a car along its track). Falls back to `locate` when `x` lies before
     /// the hint.
+    ///
+    /// Exact: from the hint it steps to the segment `i` with `p_i ≤ x < p_{i+1}` (the last one
+    /// from `p_{last}` on), the one `locate` finds, and the fraction is `locate`'s expression
+    /// (its clamp at 0 cannot act there), so for any `x` but NaN the result equals `locate(x)`
+    /// bit for bit whatever the hint.
     #[inline(always)]
     pub fn locate_from(&self, hint: usize, x: f64) -> (usize, f64) {
-        let p = &self.points;
-        let last_seg = p.len() - 2;
+        let segments = self.segments.as_slice();
+        let last_seg = segments.len() - 1;
         let mut i = hint.min(last_seg);
-        if x < p[i] {
-            return self.locate(x);
+        let mut seg = segments[i];
+        if x < seg.start {
+            return self.locate_cold(x);
         }
-        while i < last_seg && x >= p[i + 1] {
+        while x >= seg.end && i < last_seg {
             i += 1;
+            seg = segments[i];
         }
-        let t = min((x - p[i]) * self.inv_width[i], 1.0);
+        let t = min((x - seg.start) * seg.inv_width, 1.0);
+        (i, t)
+    }
+
+    /// Like [`Axis::locate`], trying segment `hint` first: O(1) for a query that stays in the
+    /// segment of the previous one, in either direction (a pack's SOC, a motor's speed). Falls
+    /// back to `locate` when `x` lies outside that segment.
+    ///
+    /// Exact: `hint` is accepted only when `x` lies in the segment that `locate` finds (segment
+    /// `i` holds `p_i ≤ x < p_{i+1}`, the first one everything below `p_1`, the last one everything
+    /// from `p_{last}` on), and the fraction is then computed by the same expression, so the
+    /// result equals `locate(x)` bit for bit whatever the hint.
+    #[inline(always)]
+    pub fn locate_near(&self, hint: usize, x: f64) -> (usize, f64) {
+        let segments = self.segments.as_slice();
+        let last_seg = segments.len() - 1;
+        let i = hint.min(last_seg);
+        let seg = segments[i];
+        let from_start = x >= seg.start || i == 0;
+        let before_end = x < seg.end || i == last_seg;
+        if !(from_start && before_end) {
+            return self.locate_cold(x);
+        }
+        let t = min(max((x - seg.start) * seg.inv_width, 0.0), 1.0);
         (i, t)
     }
 
@@ -185,15 +237,35 @@ impl Axis {
                 i
             }
         };
-        let t = min(max((x - p[i]) * self.inv_width[i], 0.0), 1.0);
+        let seg = self.segments[i];
+        let t = min(max((x - seg.start) * seg.inv_width, 0.0), 1.0);
         (i, t)
     }
 
     /// Linear interpolation of `values` (one per axis point) at segment `i`, fraction `t`.
     #[inline]
     pub fn interpolate(values: &[f64], i: usize, t: f64) -> f64 {
-        values[i] + t * (values[i + 1] - values[i])
+        let ends = &values[i..i + 2];
+        ends[0] + t * (ends[1] - ends[0])
     }
+
+    /// The search from scratch behind the hinted lookups, kept out of their inlined fast path.
+    #[cold]
+    #[inline(never)]
+    fn locate_cold(&self, x: f64) -> (usize, f64) {
+        self.locate(x)
+    }
+}
+
+/// One segment of a [`Table1`]: the value at its start and the rise to its end, so that an
+/// interpolation reads one record. `start + t · rise` is [`Axis::interpolate`]'s expression with
+/// its subtraction done once, ahead: the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Span {
+    /// y_i.
+    start: f64,
+    /// y_{i+1} − y_i.
+    rise: f64,
 }
 
 /// y(x), piecewise linear, clamped to the end values outside the axis.
@@ -201,6 +273,8 @@ impl Axis {
 pub struct Table1 {
     axis: Axis,
     values: Vec<f64>,
+    /// One per segment.
+    spans: Vec<Span>,
 }
 
 impl Table1 {
@@ -220,9 +294,17 @@ impl Table1 {
                 value,
             });
         }
+        let spans = y
+            .windows(2)
+            .map(|w| Span {
+                start: w[0],
+                rise: w[1] - w[0],
+            })
+            .collect();
         Ok(Self {
             axis: Axis::new(x_name, x)?,
             values: y,
+            spans,
         })
     }
 
@@ -230,7 +312,23 @@ impl Table1 {
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
         let (i, t) = self.axis.locate(x);
-        Axis::interpolate(&self.values, i, t)
+        self.interpolate(i, t)
+    }
+
+    /// Interpolated value at fraction `t` of segment `i` (as [`Axis::locate`] gives them).
+    #[inline(always)]
+    pub fn interpolate(&self, i: usize, t: f64) -> f64 {
+        let span = self.spans[i];
+        span.start + t * span.rise
+    }
+
+    /// Interpolated value at `x`, searching forward from segment `hint` ([`Axis::locate_from`]);
+    /// returns the value and the segment found, the hint for the next query. The value equals
+    /// [`Table1::eval`]'s whatever the hint.
+    #[inline(always)]
+    pub fn eval_from(&self, hint: usize, x: f64) -> (f64, usize) {
+        let (i, t) = self.axis.locate_from(hint, x);
+        (self.interpolate(i, t), i)
     }
 
     /// The axis.
@@ -251,6 +349,23 @@ pub struct Table2 {
     x: Axis,
     y: Axis,
     values: Vec<f64>,
+    /// One per cell, row-major (`(nx − 1) · (ny − 1)`).
+    cells: Vec<Cell>,
+}
+
+/// One cell `[x_i, x_{i+1}] × [y_j, y_{j+1}]` of a [`Table2`]: the values at its two lower
+/// corners and the rises along y to the upper ones, so that a lookup reads one record. The
+/// rises are the subtractions the bilinear form makes, done ahead: the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Cell {
+    /// z(x_i, y_j).
+    z00: f64,
+    /// z(x_i, y_{j+1}) − z(x_i, y_j).
+    rise0: f64,
+    /// z(x_{i+1}, y_j).
+    z10: f64,
+    /// z(x_{i+1}, y_{j+1}) − z(x_{i+1}, y_j).
+    rise1: f64,
 }
 
 impl Table2 {
@@ -277,10 +392,24 @@ impl Table2 {
                 value,
             });
         }
+        let (nx, ny) = (x.len(), y.len());
+        let mut cells = Vec::with_capacity(nx.saturating_sub(1) * ny.saturating_sub(1));
+        for i in 0..nx.saturating_sub(1) {
+            for j in 0..ny.saturating_sub(1) {
+                let z = |a: usize, b: usize| values[a * ny + b];
+                cells.push(Cell {
+                    z00: z(i, j),
+                    rise0: z(i, j + 1) - z(i, j),
+                    z10: z(i + 1, j),
+                    rise1: z(i + 1, j + 1) - z(i + 1, j),
+                });
+            }
+        }
         Ok(Self {
             x: Axis::new(x_name, x)?,
             y: Axis::new(y_name, y)?,
             values,
+            cells,
         })
     }
 
@@ -289,14 +418,24 @@ impl Table2 {
     pub fn eval(&self, x: f64, y: f64) -> f64 {
         let (i, tx) = self.x.locate(x);
         let (j, ty) = self.y.locate(y);
-        let ny = self.y.points.len();
-        let v = &self.values;
-        let z00 = v[i * ny + j];
-        let z01 = v[i * ny + j + 1];
-        let z10 = v[(i + 1) * ny + j];
-        let z11 = v[(i + 1) * ny + j + 1];
-        let z0 = z00 + ty * (z01 - z00);
-        let z1 = z10 + ty * (z11 - z10);
+        self.bilinear(i, tx, j, ty)
+    }
+
+    /// Bilinear value at `(x, y)`, trying the cell `hint` (x segment, y segment) first
+    /// ([`Axis::locate_near`] on each axis); returns the value and the cell found, the hint for
+    /// the next query. The value equals [`Table2::eval`]'s whatever the hint.
+    #[inline(always)]
+    pub fn eval_near(&self, hint: (usize, usize), x: f64, y: f64) -> (f64, (usize, usize)) {
+        let (i, tx) = self.x.locate_near(hint.0, x);
+        let (j, ty) = self.y.locate_near(hint.1, y);
+        (self.bilinear(i, tx, j, ty), (i, j))
+    }
+
+    #[inline(always)]
+    fn bilinear(&self, i: usize, tx: f64, j: usize, ty: f64) -> f64 {
+        let cell = self.cells[i * (self.y.points.len() - 1) + j];
+        let z0 = cell.z00 + ty * cell.rise0;
+        let z1 = cell.z10 + ty * cell.rise1;
         z0 + tx * (z1 - z0)
     }
 
@@ -378,6 +517,34 @@ mod tests {
             let (i, t) = axis.locate_from(hint, x);
             assert_eq!((i, t), axis.locate(x), "x = {x}");
             hint = i;
+        }
+    }
+
+    #[test]
+    fn hinted_lookups_agree_with_locate_whatever_the_hint() {
+        let uneven: Vec<f64> = (0..40).map(|i| i as f64 * 5.0 + (i as f64).sin()).collect();
+        let uniform: Vec<f64> = (0..=20).map(|i| i as f64 * 0.05).collect();
+        for pts in [uneven, uniform] {
+            let axis = Axis::new("x", pts.clone()).unwrap();
+            let (lo, hi) = (pts[0] - 3.0, pts[pts.len() - 1] + 3.0);
+            let mut xs: Vec<f64> = (0..=2000)
+                .map(|k| lo + (hi - lo) * k as f64 / 2000.0)
+                .collect();
+            xs.extend_from_slice(&pts);
+            xs.push(f64::NAN);
+            for &x in &xs {
+                let want = axis.locate(x);
+                for hint in 0..pts.len() + 2 {
+                    let got = axis.locate_near(hint, x);
+                    assert_eq!(got.0, want.0, "x = {x}, hint {hint}");
+                    assert_eq!(got.1.to_bits(), want.1.to_bits(), "x = {x}, hint {hint}");
+                    if !x.is_nan() {
+                        let got = axis.locate_from(hint, x);
+                        assert_eq!(got.0, want.0, "x = {x}, hint {hint}");
+                        assert_eq!(got.1.to_bits(), want.1.to_bits(), "x = {x}, hint {hint}");
+                    }
+                }
+            }
         }
     }
 
