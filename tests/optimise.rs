@@ -127,6 +127,13 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
     let o = optimise(&whole, evals);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let full_s = t0.elapsed().as_secs_f64();
+    // The search's own time (the bound comes before it): the last row's elapsed_s.
+    let search_s: f64 = std::fs::read_to_string(whole.join("convergence.csv"))
+        .unwrap()
+        .lines()
+        .last()
+        .and_then(|l| l.rsplit_once(',').map(|(_, t)| t.parse().unwrap()))
+        .unwrap();
 
     // Start again, SIGKILL it once a few generations are checkpointed, then resume.
     let mut child = evlap()
@@ -148,12 +155,12 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
     while !ckpt.exists() && t0.elapsed().as_secs_f64() < 60.0 {
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_secs_f64(0.25 * full_s));
+    std::thread::sleep(Duration::from_secs_f64(0.25 * search_s));
     child.kill().unwrap(); // SIGKILL on Unix
     let status = child.wait().unwrap();
     assert!(
         !status.success(),
-        "the run was meant to be killed before it ended ({full_s:.1} s run)"
+        "the run was meant to be killed before it ended ({full_s:.1} s run, {search_s:.1} s search)"
     );
     assert!(ckpt.exists());
     assert!(!killed.join("summary.json").exists());
