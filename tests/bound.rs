@@ -881,18 +881,16 @@ fn the_heat_margin_and_the_rests_tighten_the_bound_in_order() {
 #[test]
 fn the_optimisers_best_race_is_above_the_bound_it_reports() {
     let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_evlap"))
-        .arg("optimise")
-        .arg(common::root().join("scenarios/kv40-race.toml"))
-        .args(["--evals", "3000", "--out"])
-        .arg(dir.path().join("run"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let run = dir.path().join("run");
+    let (code, _, err) = common::evlap(&[
+        "optimise",
+        "scenarios/kv40-race.toml",
+        "--evals",
+        "3000",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("run/summary.json")).unwrap(),
     )

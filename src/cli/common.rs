@@ -383,13 +383,22 @@ pub fn race_bound(
     rules: &evlap::sim::race::RaceRules,
     space: &StrategySpace,
 ) -> anyhow::Result<evlap::opt::bound::BoundResult> {
-    let settings = evlap::opt::bound::BoundSettings::for_race(
+    let settings = race_bound_settings(sc, rules, space);
+    Ok(evlap::opt::bound::bound(&sc.car, &sc.track, &settings)?)
+}
+
+/// The bound's settings for `rules`, valid for every strategy of `space`.
+pub fn race_bound_settings(
+    sc: &Scenario,
+    rules: &evlap::sim::race::RaceRules,
+    space: &StrategySpace,
+) -> evlap::opt::bound::BoundSettings {
+    evlap::opt::bound::BoundSettings::for_race(
         sc,
         rules,
         space.largest_cap_a(),
         space.fastest_target_mps(),
-    );
-    Ok(evlap::opt::bound::bound(&sc.car, &sc.track, &settings)?)
+    )
 }
 
 /// The bound for `rules` partitioned on the charge drawn ([`evlap::opt::bound::partition`]) on a
@@ -401,12 +410,7 @@ pub fn partition_bound(
     solves: usize,
 ) -> anyhow::Result<Option<evlap::opt::bound::partition::PartitionBound>> {
     use evlap::opt::bound::partition::{PartitionSettings, partition_bound};
-    let mut settings = evlap::opt::bound::BoundSettings::for_race(
-        sc,
-        rules,
-        space.largest_cap_a(),
-        space.fastest_target_mps(),
-    );
+    let mut settings = race_bound_settings(sc, rules, space);
     settings.grid_step_m = PARTITION_GRID_M;
     let ps = PartitionSettings {
         max_solves: solves,

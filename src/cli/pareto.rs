@@ -102,12 +102,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     // The bound for every budget, one solver reused (valid for the search space's largest cap).
     let probe = common::default_space(&sc, rules.attacks, 24, 12, common::GLOBAL_SHIFT);
-    let bound_settings = evlap::opt::bound::BoundSettings::for_race(
-        &sc,
-        &rules,
-        probe.largest_cap_a(),
-        probe.fastest_target_mps(),
-    );
+    let bound_settings = common::race_bound_settings(&sc, &rules, &probe);
     let budgets_j: Vec<f64> = budgets.iter().map(|wh| wh * 3600.0).collect();
     let bounds = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &bound_settings)?
         .solve_budgets(&budgets_j)?;

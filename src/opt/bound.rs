@@ -456,9 +456,6 @@ pub struct AttackBound {
     pub node_speed_mps: Vec<f64>,
     /// Speed over each segment, m/s (`c = √w`, the rms of the speed over the segment).
     pub segment_speed_mps: Vec<f64>,
-    /// Mean battery current over each segment, A (the program's charge over its time; the
-    /// charge may be overstated where the cap does not bind).
-    pub segment_current_a: Vec<f64>,
 }
 
 /// The numbers of a solved bound.
@@ -588,9 +585,10 @@ impl BoundProblem {
     /// The SOC checkpoints in time order: `(attack, distance_m)`, 0-based attack, the distance
     /// from the attack's start, m.
     pub fn checkpoints(&self) -> Vec<(usize, f64)> {
-        let (per_chunk, chunks) = problem::chunking(&self.grid, &self.settings);
-        let n = self.grid.segments.len();
-        (0..self.settings.attacks)
+        let l = &self.program.layout;
+        let (per_chunk, chunks) = (self.program.per_chunk, l.checkpoints / l.attacks);
+        let n = l.n;
+        (0..l.attacks)
             .flat_map(|a| {
                 (0..chunks).map(move |c| (a, self.grid.nodes_m[((c + 1) * per_chunk).min(n)]))
             })

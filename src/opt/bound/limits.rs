@@ -301,11 +301,6 @@ impl RelaxedCar {
         interpolate(&self.ocv_envelope, soc)
     }
 
-    /// The most favourable battery for SOC at most `soc_max` (and above the reserve).
-    pub fn battery_below(&self, soc_max: f64) -> BatteryLimits {
-        self.battery_between(self.reserve_soc, soc_max)
-    }
-
     /// The most favourable battery for SOC between `soc_min` and `soc_max` (and above the
     /// reserve): the largest OCV and the least resistance over that range.
     pub fn battery_between(&self, soc_min: f64, soc_max: f64) -> BatteryLimits {

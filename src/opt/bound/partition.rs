@@ -112,15 +112,16 @@ fn split(piece: &Piece, points: &[usize], fraction: f64) -> Vec<ChargeBox> {
     let Some(q) = &piece.charge_c else {
         return Vec::new();
     };
-    let k = q.len();
-    let floor = |b: &ChargeBox, c: usize| b.lower_c.get(c).copied().unwrap_or(0.0);
-    let ceiling = |b: &ChargeBox, c: usize| b.upper_c.get(c).copied().unwrap_or(f64::INFINITY);
-    // The floors implied so far (monotone in time), and the split levels strictly inside them.
+    // The box with an entry per checkpoint; the floors implied so far (monotone in time), and
+    // the split levels strictly inside them.
+    let mut main = piece.cbox.clone();
+    main.lower_c.resize(q.len(), 0.0);
+    main.upper_c.resize(q.len(), f64::INFINITY);
     let mut levels = Vec::new();
     let mut running = 0.0f64;
     for (c, &qc) in q.iter().enumerate() {
-        running = running.max(floor(&piece.cbox, c));
-        let top = qc.min(ceiling(&piece.cbox, c));
+        running = running.max(main.lower_c[c]);
+        let top = qc.min(main.upper_c[c]);
         if points.contains(&c) && top > running * (1.0 + 1e-6) + 1e-6 {
             levels.push((c, running + fraction * (top - running)));
         }
@@ -128,14 +129,7 @@ fn split(piece: &Piece, points: &[usize], fraction: f64) -> Vec<ChargeBox> {
     if levels.is_empty() {
         return Vec::new();
     }
-    let widen = |b: &ChargeBox| {
-        let mut b = b.clone();
-        b.lower_c.resize(k, 0.0);
-        b.upper_c.resize(k, f64::INFINITY);
-        b
-    };
     let mut children = Vec::with_capacity(levels.len() + 1);
-    let mut main = widen(&piece.cbox);
     for &(c, l) in &levels {
         let mut child = main.clone();
         child.upper_c[c] = child.upper_c[c].min(l);

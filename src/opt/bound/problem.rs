@@ -160,13 +160,6 @@ pub(crate) const OBJECTIVE_PER_TIME: f64 = 0.1;
 /// about 2 s at race speeds, a tenth of the fast node's time constant.
 pub(crate) const BREAKER_CHUNK_M: f64 = 25.0;
 
-/// Segments per SOC chunk and chunks per attack.
-pub(crate) fn chunking(grid: &Grid, settings: &BoundSettings) -> (usize, usize) {
-    let n = grid.segments.len();
-    let per_chunk = ((settings.soc_checkpoint_m / grid.step_m).round() as usize).clamp(1, n);
-    (per_chunk, n.div_ceil(per_chunk))
-}
-
 /// Builds the program for the relaxed car on the grid, within the charge box `cbox` (one piece
 /// of the partition of [`super::partition`]; [`ChargeBox::default`] for the whole space).
 pub(crate) fn build(
@@ -183,7 +176,8 @@ pub(crate) fn build(
     let classes = &rc.gear_classes[..rc.gear_classes.len().saturating_sub(1)];
     let per_segment = var::BASE + 3 * classes.len();
     let block = n + 1 + per_segment * n;
-    let (per_chunk, chunks) = chunking(grid, settings);
+    let per_chunk = ((settings.soc_checkpoint_m / h).round() as usize).clamp(1, n);
+    let chunks = n.div_ceil(per_chunk);
     let mean_cap = grid.segments.iter().map(|s| s.mean_speed2_max).sum::<f64>() / n as f64;
     let v_ref = mean_cap.sqrt().max(1.0);
     let t_ref = h / v_ref;
@@ -255,13 +249,12 @@ pub(crate) fn build(
     let beta_u = copper_pos * l.e_ref / (h * v_ref);
     // Each nested class's extra copper over the next wider one's:
     // E_cu ≥ β u + Σ_k (β_k − β_{k+1}) u_k (see the module docs of the bound, R4).
-    let copper_of = |k: usize| {
-        rc.gear_classes
-            .get(k)
-            .map_or(rc.copper_w_per_n2, |c| c.copper_w_per_n2)
-    };
+    let gc = &rc.gear_classes;
     let beta_class: Vec<f64> = (0..classes.len())
-        .map(|k| ((copper_of(k) - copper_of(k + 1)) / eta_c).max(0.0) * l.e_ref / (h * v_ref))
+        .map(|k| {
+            ((gc[k].copper_w_per_n2 - gc[k + 1].copper_w_per_n2) / eta_c).max(0.0) * l.e_ref
+                / (h * v_ref)
+        })
         .collect();
     let v0 = match settings.start {
         BoundStart::Standing => 0.0,
@@ -272,18 +265,13 @@ pub(crate) fn build(
     // E_cu ≥ β W²/D_on (lowest gear) and E_cu ≥ κ W²/t_on − ε W (duty limit). The true energy
     // is at least this and is only bounded from above, so the expression stands in for it (it
     // may dip below zero by δ t when coasting, which only loosens the bound).
-    let alpha_emf = rc.emf_j_per_wheel_j;
     let phi_s = rc.friction_j_per_m * h / l.e_ref;
     // The EMF term by nested gear class: α'_K W − Σ_k (α'_{k+1} − α'_k) W_k, α'_k at class k's
-    // efficiency (the widest class's is the worst).
-    let emf_of = |k: usize| {
-        rc.gear_classes
-            .get(k)
-            .map_or(alpha_emf, |c| c.emf_j_per_wheel_j)
-            .max(alpha_emf)
-    };
+    // efficiency (the first's is the best, [`RelaxedCar::emf_j_per_wheel_j`]; the last, all gears,
+    // the worst).
+    let emf_of = |k: usize| gc[k].emf_j_per_wheel_j;
     let mut energy_terms = vec![
-        (var::WORK, emf_of(rc.gear_classes.len().saturating_sub(1))),
+        (var::WORK, emf_of(classes.len())),
         (var::S_ON, phi_s),
         (var::CU, 1.0),
     ];

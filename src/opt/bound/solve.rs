@@ -111,16 +111,6 @@ fn read(p: &BoundProblem, pr: &Program, x: &[f64], z: &[f64], budget_j: f64) -> 
             segment_speed_mps: (0..l.n)
                 .map(|i| x[l.seg(a, i, var::C)].max(0.0) * l.v_ref)
                 .collect(),
-            segment_current_a: (0..l.n)
-                .map(|i| {
-                    let t = x[l.seg(a, i, var::T)];
-                    if t > 0.0 {
-                        (x[l.seg(a, i, var::Q)] * l.i_ref / t).max(0.0)
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
         });
     }
     let total_time_s: f64 = attacks.iter().map(|a| a.time_s).sum();
