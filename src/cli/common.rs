@@ -429,8 +429,9 @@ pub fn partition_bound(
     Ok(r)
 }
 
-/// Grid of the partitioned bound, m: a solve takes about a second (a fifth of the 5 m grid's)
-/// and the plain bound is 0.9 % looser than on the 5 m grid (measured on kv40's race).
+/// Grid of the partitioned bound, m: a race solve takes about a second (a sixth of the 5 m
+/// grid's) and the plain bound is 0.9 % looser than on the 5 m grid (kv40, 9.2 A, measured
+/// 2026-12-14).
 pub const PARTITION_GRID_M: f64 = 20.0;
 
 /// The bound's time, s, if it solved.
