@@ -16,7 +16,8 @@
 //! floors sit just below its charge.
 //!
 //! **Branch and bound.** Each piece is again a box of floors and ceilings and splits the same
-//! way, at the floors `θ Q*` from its own solution's charge `Q*`. The lowest open piece is split
+//! way, at floors `L + φ (Q* − L)` between its floor `L` and its own solution's least charge
+//! `Q*` ([`PartitionSettings::floor_fraction`] is `φ`). The lowest open piece is split
 //! first; the bound is the lowest open piece's bound, so it only rises, and it is valid after any
 //! number of splits. A piece whose solve does not finish keeps its parent's bound (a subset's
 //! bound is at least its superset's); an infeasible piece holds no race and closes.
