@@ -47,32 +47,35 @@
 //!   `∫_on v ds ≤ V s_on`, `∫_on v ds + ∫_off v ds ≤ h c` (`V` the segment's ceiling).
 //!   Pulse-and-glide is in this set (any `s_on`), so friction is charged per metre driven with
 //!   torque rather than at the pulse-at-the-current-limit rate of `k_T`.
-//! - **R4 losses.** The motor's electrical power `K_e ω I + R_a I²` is bounded term by term, each
-//!   term at the gear most favourable to it: the EMF of `T/a` at the efficiency of the gear
-//!   class that does the work (`α' = K_e/(a η_g η_c)` per joule of wheel work, nested classes
-//!   below); the EMF of `I₀` in the top gear
-//!   (`φ = K_e I₀ (G/r_w)_min/η_c` per metre of `s_on`); the copper `R_a (T/k_T)²` (valid since
-//!   `T/a + I₀ ≥ T/k_T` up to `T_max`) both in the lowest gear, `β ∫_on F² dt ≥ β W²/∫_on v ds`,
-//!   and at the duty limit: `K_e ω ≤ V_m ≤ V_b ≤ V̂` caps the reduction of any gear at
-//!   `V̂ r_w/(K_e v)`, so the copper loss is at least `κ (F v)²` with
+//! - **R4 losses, gear by gear.** The segment's tractive work, on-distance, `∫_on v ds` and
+//!   on-time split over the gears the race used: `W = Σ W_g`, `s_on = Σ s_g`,
+//!   `D_on = Σ D_g`, `Σ t_g ≤ t_on`, with `D_g t_g ≥ s_g²` (Cauchy–Schwarz) — any split, as the
+//!   shifts may fall anywhere. In gear `g` (motor speed `ω = n_g v`, wheel force per N·m `f_g`,
+//!   efficiency `η_g`) the motor's electrical power `K_e ω I + R_a I²` is bounded by: the EMF
+//!   of `T/a`, `α'_g = K_e/(a η_g η_c)` per joule of wheel work; the EMF of `I₀`,
+//!   `φ_g = K_e I₀ n_g/η_c` per metre of `s_g`; the copper `R_a (T/k_T)²` (valid since
+//!   `T/a + I₀ ≥ T/k_T` up to `T_max`), `β_g ∫_g F² dt ≥ β_g W_g²/D_g` with
+//!   `β_g = R_a/(k_T f_g)²`. The duty limit `V_m ≤ V_b` gives, in each gear, at most the current
+//!   `(V̂ − K_e ω)/(R_a + R_min/η_c)` (the controller's own limit), hence the force line
+//!   `F ≤ A_g − B_g v` and `W_g ≤ A_g s_g − B_g D_g`, and no torque above
+//!   `v_g = V̂/(K_e n_g)`: `D_g ≤ v_g s_g`; also `W_g ≤ T_max f_g s_g`. So a gear's efficiency
+//!   comes with its friction, its copper and its speed range, and the fast straights pay the
+//!   efficiency of the gears that reach them (on kv40, 0.88–0.90 against the direct gear's
+//!   0.95). A second copper form holds in any gear: `K_e ω ≤ V_m ≤ V_b ≤ V̂` caps the
+//!   reduction at `V̂ r_w/(K_e v)`, so the copper loss is at least `κ (F v)²` with
 //!   `κ = R_a K_e²/(k_T² η_g² η_c V̂²)`, `∫_on κ (F v)² dt ≥ κ W²/t_on` (Cauchy–Schwarz; `V̂` the
-//!   segment's a-priori OCV). `E_cu` is at least either copper form (two rotated cones).
-//!   **Nested gear classes:** class `k` holds the gears of at least the `k`-th best
-//!   efficiency `η_k` (the last holds them all), `W_k` their work (`W_1 ≤ W_2 ≤ … ≤ W`) and
-//!   `D_k ≤ D_{k+1} ≤ D_on` their `∫ v ds`. The EMF term is `α'_K W − Σ_k (α'_{k+1} − α'_k) W_k`
-//!   (`α'_k` at `η_k`: each joule of work is charged at its gear's efficiency or better) and the
-//!   lowest-gear copper form becomes `β W²/D_on + Σ_k (β_k − β_{k+1}) W_k²/D_k`, `β_k` of class
-//!   `k`'s lowest gear: valid because each gear's copper is at least its class's and
-//!   `Σ_{g∈k} W_g²/D_g ≥ W_k²/D_k` (Cauchy–Schwarz), so a good efficiency costs the copper of the
-//!   ratios that have it. `W_k ≤ F_max,k s_on`. On kv40 (hub efficiencies 0.95 in the direct gear,
-//!   0.88–0.90 else) this adds 1.3 % to the lap bound at 9.2 A, 1.8 % at 5 A.
+//!   segment's a-priori OCV). `E_cu` is at least either copper form. Against the nested
+//!   efficiency classes this replaced (each term at its own best gear), the kv40 race bound
+//!   rises 1.8 % on a 10 m grid (1254.9 → 1279.8 s at 9.2 A) for twice the variables.
 //!   The controller's power balance is exact. Kernel lag: the kernel integrates power at the
 //!   step-start speed while the work uses the step's mean speed; the EMF difference,
 //!   `F (F − R) h²/(2 m_eff)` per step, is absorbed into slightly smaller copper coefficients
 //!   (both forms, in the same proportion) and a term `−δ t`, `δ = α F_push² dt/(4 m_eff)`, with
 //!   `α` at the worst gear efficiency (each step's work is at least its lag); the
 //!   friction of a step is at least `φ (dx − a⁺ dt τ)` over its part `τ` in the segment (into
-//!   `δ`); and `(F v₀)² ≥ (F v̄)² − 2 a⁺ dt F² v̄` takes `2 κ a⁺ dt F_max W` off the duty form.
+//!   `δ`, at the lowest gear's `φ`); the force line and the top speeds hold at the step-start
+//!   speed `v₀ ≥ v − a⁺ dt`; and `(F v₀)² ≥ (F v̄)² − 2 a⁺ dt F² v̄` takes `2 κ a⁺ dt F_max W`
+//!   off the duty form.
 //! - **R5 battery.** The open-circuit voltage and the resistance are taken at their most
 //!   favourable values `V̂`, `R_min` over the SOC range the segment can be in:
 //!   `q ≤ I_cap t`, `V̂ q ≥ E + R_min ∫I²`, `∫I² ≥ q²/t` (Cauchy–Schwarz, a rotated cone);
@@ -129,7 +132,7 @@
 //! on those and takes the least bound over the pieces (on kv40's race: 1225.5 s → 1252.8 s
 //! after 39 solves on a 20 m grid).
 //!
-//! Not covered: rounding, and the solver's tolerances (relative gap 1e-8), both far below every
+//! Not covered: rounding, and the solver's tolerances (duality gap 1e-7), both far below every
 //! modelling margin above. The kernel-lag corrections are for `sim_dt_s`; set it to the step the
 //! compared simulations use (0 gives the bound of the continuous model).
 //!
@@ -147,6 +150,7 @@ pub mod limits;
 pub mod partition;
 mod problem;
 mod solve;
+pub mod tighten;
 
 use std::time::Instant;
 
@@ -593,6 +597,13 @@ impl BoundProblem {
                 (0..chunks).map(move |c| (a, self.grid.nodes_m[((c + 1) * per_chunk).min(n)]))
             })
             .collect()
+    }
+
+    /// The least cumulative charge, C, any race of the program (within its box) draws by
+    /// checkpoint `c` (an index into [`Self::checkpoints`]); `None` when the program holds no
+    /// race.
+    pub fn least_checkpoint_charge_c(&self, c: usize) -> Result<Option<f64>, BoundError> {
+        solve::least_checkpoint_charge(self, c)
     }
 
     /// The energy budget the program was built with, J.

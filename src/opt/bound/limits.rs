@@ -75,12 +75,14 @@ pub struct RelaxedCar {
     pub torque_slope_nm_per_a: f64,
     /// Friction current `I₀` of the affine torque bound, A.
     pub friction_current_a: f64,
+    /// Armature resistance `R_a`, Ω.
+    pub armature_resistance_ohm: f64,
     /// Battery energy per joule of wheel work through the back-EMF of the affine bound,
     /// `K_e / (a η_g η_c)`.
     pub emf_j_per_wheel_j: f64,
-    /// Nested gear classes (R4), by efficiency from the best down: class `k` holds the gears of
-    /// at least its efficiency, and the last holds them all.
-    pub gear_classes: Vec<GearClass>,
+    /// Every gear of the hub, in the car's order (R4): each term of the loss at the gear that
+    /// does the work.
+    pub gears: Vec<RelaxedGear>,
     /// Battery energy per metre driven with torque, from the friction current in the top gear,
     /// `K_e I₀ (G/r_w)_min / η_c`, J/m.
     pub friction_j_per_m: f64,
@@ -159,27 +161,24 @@ impl RelaxedCar {
         };
         let ke = car.motor.back_emf_vs_per_rad;
         let ra = car.motor.armature_resistance_ohm;
-        // Nested gear classes: the gears of at least each distinct efficiency, best first.
-        let mut levels: Vec<f64> = car.gears.efficiency.clone();
-        levels.sort_by(|x, y| y.total_cmp(x));
-        levels.dedup();
-        let gear_classes: Vec<GearClass> = levels
-            .iter()
-            .map(|&eta| {
-                let fpn_k = (0..car.gears.efficiency.len())
-                    .filter(|&g| car.gears.efficiency[g] >= eta)
-                    .map(|g| car.gears.force_per_nm[g])
-                    .fold(0.0, f64::max);
-                GearClass {
+        let gears: Vec<RelaxedGear> = (0..car.gears.efficiency.len())
+            .map(|g| {
+                let eta = car.gears.efficiency[g];
+                let fpn_g = car.gears.force_per_nm[g];
+                let omega_per_mps =
+                    car.gears.rpm_per_mps[g] * crate::model::motor::RPM_TO_RAD_PER_S;
+                RelaxedGear {
                     efficiency: eta,
                     emf_j_per_wheel_j: ke / (slope * eta * eta_c),
                     battery_j_per_wheel_j: ke / (k_t * eta * eta_c),
-                    copper_w_per_n2: ra / (k_t * fpn_k).powi(2),
-                    force_per_nm: fpn_k,
+                    copper_w_per_n2: ra / (k_t * fpn_g).powi(2),
+                    force_per_nm: fpn_g,
+                    omega_per_mps,
+                    friction_j_per_m: ke * i0 * omega_per_mps / eta_c,
+                    back_emf_v_per_mps: ke * omega_per_mps,
                 }
             })
             .collect();
-
         let (soc0, soc_r) = (settings.initial_soc, settings.reserve_soc);
         let bat = &car.battery;
         let ocv_nodes = nodes_in(bat.cell_ocv_v.axis().points(), soc_r, soc0);
@@ -235,8 +234,9 @@ impl RelaxedCar {
             copper_w_per_n2: ra / (k_t * fpn).powi(2),
             torque_slope_nm_per_a: slope,
             friction_current_a: i0,
+            armature_resistance_ohm: ra,
             emf_j_per_wheel_j: ke / (slope * eta_g * eta_c),
-            gear_classes,
+            gears,
             friction_j_per_m: ke * i0 * omega_per_v_min / eta_c,
             duty_copper_v2_per_w: ra * ke * ke / (k_t * k_t * eta_g * eta_g * eta_c),
             ocv_max_v,
@@ -388,20 +388,28 @@ impl RelaxedCar {
     }
 }
 
-/// A nested class of gears: those of at least `efficiency` (R4).
+/// One gear of the hub as the bound sees it (R4).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct GearClass {
-    /// Least efficiency in the class (chain × hub).
+pub struct RelaxedGear {
+    /// Efficiency, chain × hub.
     pub efficiency: f64,
     /// Battery energy per joule of wheel work through the back-EMF of the affine torque bound
-    /// at that efficiency, `K_e / (a η η_c)`.
+    /// in this gear, `K_e / (a η η_c)`.
     pub emf_j_per_wheel_j: f64,
     /// The same with `k_T` for `a`, `K_e / (k_T η η_c)` (the kernel-lag allowances).
     pub battery_j_per_wheel_j: f64,
-    /// Copper loss coefficient of the class's lowest gear, `R_a / (k_T G η_g / r_w)²`, W/N².
+    /// Copper loss coefficient at the wheel in this gear, `R_a / (k_T G η / r_w)²`, W/N².
     pub copper_w_per_n2: f64,
-    /// Largest wheel force per N·m in the class, N/(N·m).
+    /// Wheel force per N·m of motor torque, N/(N·m).
     pub force_per_nm: f64,
+    /// Motor speed per car speed, rad/s per m/s.
+    pub omega_per_mps: f64,
+    /// Battery energy per metre driven with torque from the friction current,
+    /// `K_e I₀ ω/v / η_c`, J/m.
+    pub friction_j_per_m: f64,
+    /// Back-EMF per car speed, `K_e ω/v`, V/(m/s): the motor gives torque only below
+    /// `V_oc / (K_e ω/v)`.
+    pub back_emf_v_per_mps: f64,
 }
 
 /// The most favourable battery over a SOC range.

@@ -3,12 +3,12 @@
 //! **Variables** (per attack `a`; all scaled to O(1), per unit mass):
 //! `b̂_j = b_j / v_ref²` at the N + 1 nodes, and per segment `i`:
 //! `ŵ` (mean of `v²` over the segment, `/ v_ref²`), `ĉ ≤ √ŵ` (`/ v_ref`), `t̂` (time,
-//! `/ (h/v_ref)`), `Ŵ` (tractive work, `/ (m a_ref h)`, `a_ref` the road load per unit mass at `v_ref`), `û ≥ Ŵ²/ĉ` (the copper-loss integral),
+//! `/ (h/v_ref)`), `Ŵ` (tractive work, `/ (m a_ref h)`, `a_ref` the road load per unit mass at `v_ref`),
 //! `q̂` (charge, `/ (I_cap h/v_ref)`),
 //! `ẑ ≥ q̂²/t̂` (`∫ I² dt`, `/ (I_cap² h/v_ref)`), `r̂ ≥ |ŵ − m̄|` (the deviation of the mean from
 //! the nodes), `ŝ_on` (`/ h`), `t̂_on`, `D̂_on`, `D̂_off` (`∫ v ds` on and off, `/ (h v_ref)`),
-//! `Ê_cu` (copper energy), `û₂ ≥ Ŵ²/t̂_on`; the best gear class's work `Ŵ_B`, its `∫ v ds`
-//! `D̂_B` and `û_B ≥ Ŵ_B²/D̂_B`. After all attacks, one triple per SOC
+//! `Ê_cu` (copper energy), `û₂ ≥ Ŵ²/t̂_on`; per gear its work `Ŵ_g`, on-distance `ŝ_g`,
+//! `∫ v ds` `D̂_g`, on-time `t̂_g` and `û_g ≥ Ŵ_g²/D̂_g`. After all attacks, one triple per SOC
 //! checkpoint: cumulative charge, energy and `∫ I² dt`, each over its own reference; then per
 //! attack the breaker's node heats at the chunk boundaries (`/ H`) and their integrals.
 
@@ -26,6 +26,8 @@ pub struct ChargeBox {
     pub lower_c: Vec<f64>,
     /// Most charge drawn by each checkpoint, C.
     pub upper_c: Vec<f64>,
+    /// Longest race, s: only the races at most this long (`None`: all).
+    pub max_time_s: Option<f64>,
 }
 
 /// Offsets of the segment variables inside an attack's block.
@@ -34,21 +36,23 @@ pub(crate) mod var {
     pub const C: usize = 1;
     pub const T: usize = 2;
     pub const WORK: usize = 3;
-    pub const U: usize = 4;
-    pub const Q: usize = 5;
-    pub const Z: usize = 6;
-    pub const DEV: usize = 7;
-    pub const S_ON: usize = 8;
-    pub const T_ON: usize = 9;
-    pub const D_ON: usize = 10;
-    pub const D_OFF: usize = 11;
-    pub const CU: usize = 12;
-    pub const U2: usize = 13;
-    /// Variables of every segment; then three per nested gear class but the last (all gears).
-    pub const BASE: usize = 14;
-    /// Offset of nested gear class `k`'s work (`j = 0`), `∫ v ds` (1) and `û_k ≥ Ŵ_k²/D̂_k` (2).
-    pub const fn class(k: usize, j: usize) -> usize {
-        BASE + 3 * k + j
+    pub const Q: usize = 4;
+    pub const Z: usize = 5;
+    pub const DEV: usize = 6;
+    pub const S_ON: usize = 7;
+    pub const T_ON: usize = 8;
+    pub const D_ON: usize = 9;
+    pub const D_OFF: usize = 10;
+    pub const CU: usize = 11;
+    pub const U2: usize = 12;
+    /// Variables of every segment; then [`PER_GEAR`] per gear.
+    pub const BASE: usize = 13;
+    /// Variables per gear.
+    pub const PER_GEAR: usize = 5;
+    /// Offset of gear `g`'s work (`j = 0`), on-distance (1), `∫ v ds` (2), on-time (3) and
+    /// `û_g ≥ Ŵ_g²/D̂_g` (4).
+    pub const fn gear(g: usize, j: usize) -> usize {
+        BASE + PER_GEAR * g + j
     }
 }
 
@@ -172,9 +176,8 @@ pub(crate) fn build(
     let n = grid.segments.len();
     let h = grid.step_m;
     let attacks = settings.attacks;
-    // The nested gear classes below the last (all gears), with variables of their own.
-    let classes = &rc.gear_classes[..rc.gear_classes.len().saturating_sub(1)];
-    let per_segment = var::BASE + 3 * classes.len();
+    let gears = &rc.gears;
+    let per_segment = var::BASE + var::PER_GEAR * gears.len();
     let block = n + 1 + per_segment * n;
     let per_chunk = ((settings.soc_checkpoint_m / h).round() as usize).clamp(1, n);
     let chunks = n.div_ceil(per_chunk);
@@ -232,52 +235,42 @@ pub(crate) fn build(
     let dt = settings.sim_dt_s;
     let alpha = rc.battery_j_per_wheel_j;
     // The kernel-lag allowances cover work in any gear: the largest α.
-    let alpha_lag = rc
-        .gear_classes
+    let alpha_lag = gears
         .iter()
-        .map(|c| c.battery_j_per_wheel_j)
+        .map(|g| g.battery_j_per_wheel_j)
         .fold(alpha, f64::max);
     let eta_c = rc.controller_efficiency;
     // Copper coefficient after the kernel's lag: ρ/η_c − 1.5 α dt / (2 m_eff) (γ = 1), and the
     // part of it that cannot be absorbed, bounded with F ≤ F_max.
-    let copper = rc.copper_w_per_n2 / eta_c - 1.5 * alpha_lag * dt / (2.0 * m_eff);
+    // Each gear's copper coefficient less the same lag allowance; the lowest gear has the least.
+    let lag_copper = 1.5 * alpha_lag * dt / (2.0 * m_eff);
+    let copper = rc.copper_w_per_n2 / eta_c - lag_copper;
     let (copper_pos, copper_rest_w) = if copper >= 0.0 {
         (copper, 0.0)
     } else {
         (0.0, -copper * rc.max_tractive_force_n.powi(2))
     };
-    let beta_u = copper_pos * l.e_ref / (h * v_ref);
-    // Each nested class's extra copper over the next wider one's:
-    // E_cu ≥ β u + Σ_k (β_k − β_{k+1}) u_k (see the module docs of the bound, R4).
-    let gc = &rc.gear_classes;
-    let beta_class: Vec<f64> = (0..classes.len())
-        .map(|k| {
-            ((gc[k].copper_w_per_n2 - gc[k + 1].copper_w_per_n2) / eta_c).max(0.0) * l.e_ref
-                / (h * v_ref)
-        })
+    // E_cu ≥ Σ_g β_g u_g (see the module docs of the bound, R4).
+    let beta_gear: Vec<f64> = gears
+        .iter()
+        .map(|g| (g.copper_w_per_n2 / eta_c - lag_copper).max(0.0) * l.e_ref / (h * v_ref))
         .collect();
     let v0 = match settings.start {
         BoundStart::Standing => 0.0,
         BoundStart::Flying { speed_mps } => speed_mps,
     };
 
-    // Battery energy of a segment (R4): E = α' W + φ s_on + E_cu − δ t, with the copper loss
-    // E_cu ≥ β W²/D_on (lowest gear) and E_cu ≥ κ W²/t_on − ε W (duty limit). The true energy
-    // is at least this and is only bounded from above, so the expression stands in for it (it
-    // may dip below zero by δ t when coasting, which only loosens the bound).
-    let phi_s = rc.friction_j_per_m * h / l.e_ref;
-    // The EMF term by nested gear class: α'_K W − Σ_k (α'_{k+1} − α'_k) W_k, α'_k at class k's
-    // efficiency (the first's is the best, [`RelaxedCar::emf_j_per_wheel_j`]; the last, all gears,
-    // the worst).
-    let emf_of = |k: usize| gc[k].emf_j_per_wheel_j;
-    let mut energy_terms = vec![
-        (var::WORK, emf_of(classes.len())),
-        (var::S_ON, phi_s),
-        (var::CU, 1.0),
-    ];
-    for k in 0..classes.len() {
-        energy_terms.push((var::class(k, 0), emf_of(k) - emf_of(k + 1)));
+    // Battery energy of a segment (R4): E = Σ_g (α'_g W_g + φ_g s_g) + E_cu − δ t, with the
+    // copper loss E_cu ≥ Σ_g β_g W_g²/D_g and E_cu ≥ κ W²/t_on − ε W (duty limit). The true
+    // energy is at least this and is only bounded from above, so the expression stands in for it
+    // (it may dip below zero by δ t when coasting, which only loosens the bound).
+    let mut energy_terms = vec![(var::CU, 1.0)];
+    for (g, gear) in gears.iter().enumerate() {
+        energy_terms.push((var::gear(g, 0), gear.emf_j_per_wheel_j));
+        energy_terms.push((var::gear(g, 1), gear.friction_j_per_m * h / l.e_ref));
     }
+    // The kernel-lag allowance on the friction below is taken at the lowest gear's.
+    let friction_max_j_per_m = gears.iter().map(|g| g.friction_j_per_m).fold(0.0, f64::max);
     // δ of the old form (α W − δ t, valid on its own) for the a-priori SOC below.
     let energy_t_apriori: Vec<f64> = grid
         .segments
@@ -293,7 +286,7 @@ pub(crate) fn build(
         .iter()
         .zip(&energy_t_apriori)
         .map(|(sg, &old)| {
-            old - rc.friction_j_per_m * 0.5 * sg.rise_rate_mps2 * dt * t_ref / l.e_ref
+            old - friction_max_j_per_m * 0.5 * sg.rise_rate_mps2 * dt * t_ref / l.e_ref
         })
         .collect();
     let energy = |a: usize, i: usize| {
@@ -435,41 +428,69 @@ pub(crate) fn build(
                 Affine::var(col(var::T), 1.0).plus(col(var::T_ON), -1.0),
                 Affine::var(col(var::D_OFF), 1.0),
             );
-            // Copper: E_cu ≥ β u, u ≥ W²/D_on (lowest gear); E_cu ≥ κ u₂ − ε W, u₂ ≥ W²/t_on
-            // (the duty limit V_m ≤ V_b caps the reduction at V̂ r_w/(K_e v)).
-            cb.rotated(
-                Affine::var(col(var::WORK), 1.0),
-                Affine::var(col(var::U), 1.0),
-                Affine::var(col(var::D_ON), 1.0),
-            );
-            let mut copper_row = Affine::var(col(var::U), beta_u).plus(col(var::CU), -1.0);
-            for (k, &b) in beta_class.iter().enumerate() {
-                copper_row = copper_row.plus(col(var::class(k, 2)), b);
-            }
-            cb.le(copper_row);
             let bat = battery(a, i);
             segment_battery.push((bat.ocv_v, bat.resistance_ohm));
-            // Nested gear classes (R4): class k's work W_k ≤ W_{k+1} (≤ W) is done with torque
-            // in that class, at most F_max,k per metre of the on-distance; its ∫ v ds
-            // D_k ≤ D_{k+1} (≤ D_on); u_k ≥ W_k²/D_k.
-            for (k, c) in classes.iter().enumerate() {
-                let (w, d, u) = (var::class(k, 0), var::class(k, 1), var::class(k, 2));
-                let (w_up, d_up) = if k + 1 < classes.len() {
-                    (var::class(k + 1, 0), var::class(k + 1, 1))
-                } else {
-                    (var::WORK, var::D_ON)
-                };
-                let f_k = rc.max_motor_torque_nm * c.force_per_nm * h / l.e_ref;
-                cb.le(Affine::var(col(w), -1.0));
-                cb.le(Affine::var(col(w), 1.0).plus(col(w_up), -1.0));
-                cb.le(Affine::var(col(w), 1.0).plus(col(var::S_ON), -f_k));
-                cb.le(Affine::var(col(d), 1.0).plus(col(d_up), -1.0));
+            // Gears (R4): the segment's work, on-distance, ∫_on v ds and on-time split over the
+            // gears, W = Σ W_g, s_on = Σ s_g, D_on = Σ D_g, Σ t_g ≤ t_on, with D_g t_g ≥ s_g²
+            // (Cauchy–Schwarz). In gear g the motor current is at most
+            // (V̂ − K_e ω)/(R_a + R/η_c) (the duty limit), ω = (ω/v) v₀ at the step-start speed
+            // v₀ ≥ v − a⁺ dt: the force is at most A_g − B_g v, so W_g ≤ A'_g s_g − B_g D_g, and
+            // there is no torque above the speed v_g = V̂/(K_e ω/v) + a⁺ dt: D_g ≤ v_g s_g.
+            // W_g ≤ F_max,g s_g; copper E_cu ≥ Σ β_g u_g, u_g ≥ W_g²/D_g (Cauchy–Schwarz).
+            let mut sum_w = Affine::var(col(var::WORK), -1.0);
+            let mut sum_s = Affine::var(col(var::S_ON), -1.0);
+            let mut sum_d = Affine::var(col(var::D_ON), -1.0);
+            let mut on_time = Affine::var(col(var::T_ON), -1.0);
+            let mut copper_row = Affine::var(col(var::CU), -1.0);
+            let rise_mps = 0.5 * sg.rise_rate_mps2 * dt;
+            let circuit_ohm = rc.armature_resistance_ohm + bat.resistance_ohm / eta_c;
+            for (g, gear) in gears.iter().enumerate() {
+                let [w, s_g, d, t_g, u] = [0, 1, 2, 3, 4].map(|j| col(var::gear(g, j)));
+                let top_mps =
+                    (bat.ocv_v / gear.back_emf_v_per_mps + rise_mps).min(sg.speed_max_mps);
+                let f_g = rc.max_motor_torque_nm * gear.force_per_nm * h / l.e_ref;
+                // Force line: F ≤ f a ((V̂ − K_e (ω/v) v₀)/R_c − I₀), row scaled by A_g (none
+                // without resistance: the top speed is then the whole limit).
+                if circuit_ohm > 1e-9 {
+                    let fa = gear.force_per_nm * rc.torque_slope_nm_per_a;
+                    let b_g = fa * gear.back_emf_v_per_mps / circuit_ohm;
+                    let a_g =
+                        fa * (bat.ocv_v / circuit_ohm - rc.friction_current_a) + b_g * rise_mps;
+                    if a_g > 0.0 {
+                        cb.le(Affine::var(w, l.e_ref / (a_g * h))
+                            .plus(s_g, -1.0)
+                            .plus(d, b_g * v_ref / a_g));
+                    } else {
+                        // No current in this gear at all.
+                        cb.le(Affine::var(w, 1.0));
+                    }
+                }
+                sum_w = sum_w.plus(w, 1.0);
+                sum_s = sum_s.plus(s_g, 1.0);
+                sum_d = sum_d.plus(d, 1.0);
+                on_time = on_time.plus(t_g, 1.0);
+                copper_row = copper_row.plus(u, beta_gear[g]);
+                cb.le(Affine::var(w, -1.0));
+                cb.le(Affine::var(s_g, -1.0));
+                cb.le(Affine::var(w, 1.0).plus(s_g, -f_g));
+                cb.le(Affine::var(d, 1.0).plus(s_g, -top_mps / v_ref));
                 cb.rotated(
-                    Affine::var(col(w), 1.0),
-                    Affine::var(col(u), 1.0),
-                    Affine::var(col(d), 1.0),
+                    Affine::var(w, 1.0),
+                    Affine::var(u, 1.0),
+                    Affine::var(d, 1.0),
+                );
+                // D̂_g t̂_g ≥ ŝ_g² (scaled: h v_ref · h/v_ref = h²).
+                cb.rotated(
+                    Affine::var(s_g, 1.0),
+                    Affine::var(d, 1.0),
+                    Affine::var(t_g, 1.0),
                 );
             }
+            cb.eq(sum_w);
+            cb.eq(sum_s);
+            cb.eq(sum_d);
+            cb.le(on_time);
+            cb.le(copper_row);
             let kappa_w = copper_share * rc.duty_copper_v2_per_w / bat.ocv_v.powi(2);
             let kappa_u = kappa_w * l.e_ref / t_ref;
             let eps = kappa_w * sg.rise_rate_mps2 * dt * rc.max_tractive_force_n;
@@ -591,6 +612,16 @@ pub(crate) fn build(
             }
             cp += 1;
         }
+    }
+    if let Some(cap) = cbox.max_time_s.filter(|c| c.is_finite()) {
+        let norm = 1.0 / (n * attacks) as f64;
+        let mut e = Affine::constant(-cap / t_ref * norm);
+        for a in 0..attacks {
+            for i in 0..n {
+                e = e.plus(l.seg(a, i, var::T), norm);
+            }
+        }
+        cb.le(e);
     }
     let (q_last, e_last, _) = l.checkpoint(cp - 1);
     let charge_row = cb.le(Affine::var(q_last, 1.0).plus_const(-1.0));

@@ -30,6 +30,9 @@ impl BoundStatus {
     }
 }
 
+/// Absolute and relative duality gap at which a solve counts as solved.
+pub const SOLVER_GAP: f64 = 1e-7;
+
 fn settings(p: &BoundProblem) -> Result<DefaultSettings<f64>, BoundError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
@@ -37,6 +40,10 @@ fn settings(p: &BoundProblem) -> Result<DefaultSettings<f64>, BoundError> {
         .presolve_enable(false)
         .max_iter(p.settings.max_iterations)
         .time_limit(p.settings.solver_time_limit_s)
+        // A duality gap of 1e-7 (clarabel's default 1e-8) is far below every modelling margin,
+        // and the per-gear program often stalls between the two (measured on kv40's race).
+        .tol_gap_abs(SOLVER_GAP)
+        .tol_gap_rel(SOLVER_GAP)
         .build()
         .map_err(|e| BoundError::Solver(e.to_string()))
 }
@@ -46,6 +53,30 @@ pub(crate) fn solver(p: &BoundProblem) -> Result<DefaultSolver<f64>, BoundError>
     let d = &p.program.data;
     DefaultSolver::new(&d.p, &d.q, &d.a, &d.b, &d.cones, settings(p)?)
         .map_err(|e| BoundError::Solver(e.to_string()))
+}
+
+/// The least cumulative charge, C, any point of the program draws by checkpoint `c`
+/// (`Ok(None)`: the program is infeasible, so it holds no race; `Err` on other failures).
+pub(crate) fn least_checkpoint_charge(
+    p: &BoundProblem,
+    c: usize,
+) -> Result<Option<f64>, BoundError> {
+    let d = &p.program.data;
+    let l = &p.program.layout;
+    let mut q = vec![0.0; d.q.len()];
+    q[l.checkpoint(c).0] = 1.0;
+    let mut s = DefaultSolver::new(&d.p, &q, &d.a, &d.b, &d.cones, settings(p)?)
+        .map_err(|e| BoundError::Solver(e.to_string()))?;
+    s.solve();
+    match BoundStatus::of(s.solution.status) {
+        BoundStatus::Solved | BoundStatus::AlmostSolved => {
+            Ok(Some(s.solution.x[l.checkpoint(c).0].max(0.0) * l.q_cp_ref))
+        }
+        BoundStatus::Infeasible => Ok(None),
+        other => Err(BoundError::Solver(format!(
+            "least charge at checkpoint {c}: {other:?}"
+        ))),
+    }
 }
 
 /// Solves with `solver` (already holding the right data) and reads the result.
