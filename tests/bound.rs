@@ -905,11 +905,11 @@ fn the_optimisers_best_race_is_above_the_bound_it_reports() {
         b > 0.0 && b <= race,
         "bound {b} s above the best race {race} s"
     );
-    // The reported bound is the better of the plain and the partitioned one.
+    // The reported bound is the better of the plain and the tightened one.
     let plain = summary["bound_plain_s"].as_f64().unwrap();
-    let part = summary["bound_partition_s"].as_f64().unwrap();
-    assert!(summary["bound_partition_solves"].as_u64().unwrap() > 1);
-    assert_eq!(b, plain.max(part));
+    let tight = summary["bound_tightened_s"].as_f64().unwrap();
+    assert!(summary["bound_tightened_solves"].as_u64().unwrap() > 1);
+    assert_eq!(b, plain.max(tight));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1024,4 +1024,94 @@ fn every_counted_race_lies_in_a_piece_of_the_partition_whose_bound_is_below_it()
         assert!(pb.time_s <= t);
     }
     assert!(n >= 4, "only {n} plans count");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The charge floors of fast races
+
+use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
+
+#[test]
+fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightening_tightens() {
+    let sc = common::shipped("kv40-race.toml");
+    let rules = kv40_rules(&sc, AttackStart::Standing);
+    let mut s = BoundSettings::for_race(&sc, &rules, 8.0, 0.0);
+    s.grid_step_m = 20.0;
+    let checkpoints = BoundProblem::new(&sc.car, &sc.track, &s)
+        .unwrap()
+        .checkpoints();
+    let races: Vec<(f64, Vec<f64>)> = race_plans(&sc)
+        .iter()
+        .filter_map(|p| {
+            let (runs, out) = run_race(
+                &sc.car,
+                &sc.track,
+                &sc.kernel(),
+                &sc.car.params,
+                &p.attack_strategies(),
+                &rules,
+            );
+            out.feasible().then(|| {
+                (
+                    out.total_time_s,
+                    charge_at_checkpoints(&sc, &runs, &checkpoints),
+                )
+            })
+        })
+        .collect();
+    assert!(races.len() >= 4, "only {} plans count", races.len());
+
+    // A cap above some of the races: their charges must clear the floors it gives.
+    let slowest = races.iter().map(|r| r.0).fold(0.0, f64::max);
+    let fastest = races.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+    let plain = BoundProblem::new(&sc.car, &sc.track, &s)
+        .unwrap()
+        .solve()
+        .unwrap()
+        .solution
+        .unwrap()
+        .total_time_s;
+    let cap = 0.5 * (fastest + slowest);
+    let wide = TightenSettings {
+        trials: 1,
+        rounds: 2,
+        checkpoint_stride: 8,
+        first_cap: cap / plain,
+    };
+    let tb = tightened_bound(&sc.car, &sc.track, &s, &wide, &|_, _| {})
+        .unwrap()
+        .unwrap();
+    eprintln!(
+        "cap {cap:.1} s: bound {:.1} s, floors {:.0?}",
+        tb.time_s, tb.floors_c
+    );
+    assert!(tb.floors_c.iter().any(|&f| f > 0.0), "no floor at all");
+    let mut within = 0;
+    for (t, q) in &races {
+        assert!(tb.time_s <= *t, "bound {} s above a race of {t} s", tb.time_s);
+        if *t <= cap {
+            within += 1;
+            for (c, (&qc, &f)) in q.iter().zip(&tb.floors_c).enumerate() {
+                assert!(
+                    qc >= f * (1.0 - 1e-6) - 1e-6,
+                    "a race of {t} s drew {qc} C by checkpoint {c}, below its floor {f} C"
+                );
+            }
+        }
+    }
+    assert!(within >= 1, "no race within the cap");
+
+    // Near the bound the floors lift it.
+    let near = TightenSettings {
+        trials: 1,
+        rounds: 1,
+        checkpoint_stride: 8,
+        first_cap: 1.03,
+    };
+    let tb = tightened_bound(&sc.car, &sc.track, &s, &near, &|_, _| {})
+        .unwrap()
+        .unwrap();
+    eprintln!("tightened {:.1} s from {:.1} s", tb.time_s, tb.untightened_s);
+    assert!(tb.time_s > tb.untightened_s * 1.005, "the floors did not tighten");
+    assert!(races.iter().all(|r| tb.time_s <= r.0));
 }

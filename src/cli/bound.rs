@@ -41,6 +41,11 @@ pub struct Args {
     /// same grid, and print the tightened bound (0: none). See `evlap::opt::bound::partition`.
     #[arg(long, default_value_t = 0)]
     partition_solves: usize,
+    /// Also tighten the bound by the charge that fast races must draw, with at most this many
+    /// solves on the same grid, and print it (0: none; 3 attacks only). See
+    /// `evlap::opt::bound::tighten`.
+    #[arg(long, default_value_t = 0)]
+    tighten_solves: usize,
     /// Print the result as JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -58,6 +63,8 @@ struct BoundReport<'a> {
     result: &'a BoundResult,
     #[serde(skip_serializing_if = "Option::is_none")]
     partition: Option<&'a evlap::opt::bound::partition::PartitionBound>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tightened: Option<&'a evlap::opt::bound::tighten::TightenedBound>,
 }
 
 fn bad(flag: &str, msg: String) -> anyhow::Error {
@@ -97,12 +104,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None
     };
 
+    let tightened = if a.tighten_solves > 1 && a.attacks > 1 && r.solution.is_some() {
+        use evlap::opt::bound::tighten::tightened_bound;
+        let ts = super::common::tighten_settings(a.tighten_solves, problem.checkpoints().len());
+        if ts.trials > 0 {
+            tightened_bound(&sc.car, &sc.track, &s, &ts, &|_, _| {})?
+        } else {
+            None
+        }
+    } else {
+        None
+    };
+
     let rep = BoundReport {
         scenario: &sc.file.name,
         settings: &s,
         relaxed_car: &problem.car,
         result: &r,
         partition: partition.as_ref(),
+        tightened: tightened.as_ref(),
     };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
@@ -117,6 +137,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 p.wall_s,
                 p.open_pieces,
                 p.closed_pieces
+            );
+        }
+        if let Some(t) = &tightened {
+            println!(
+                "  tightened by the charge of races of at most {:.1} s: {:.1} s ({}), {} solves in {:.1} s",
+                t.cap_s,
+                t.time_s,
+                evlap::opt::report::mmss(t.time_s),
+                t.solves,
+                t.wall_s
             );
         }
     }

@@ -383,8 +383,79 @@ pub fn race_bound(
     rules: &evlap::sim::race::RaceRules,
     space: &StrategySpace,
 ) -> anyhow::Result<evlap::opt::bound::BoundResult> {
-    let settings = race_bound_settings(sc, rules, space);
+    let mut settings = race_bound_settings(sc, rules, space);
+    if rules.attacks > 1 {
+        settings.grid_step_m = RACE_GRID_M;
+    }
     Ok(evlap::opt::bound::bound(&sc.car, &sc.track, &settings)?)
+}
+
+/// Grid of the plain race bound, m: on kv40's race at 9.2 A it is 0.04 % looser than the 5 m
+/// grid (1279.8 s against 1279.3 s) and solves in a third of the time (6 s against 17 s,
+/// measured 2026-12-14). A single lap keeps the 5 m grid.
+pub const RACE_GRID_M: f64 = 10.0;
+
+/// The tightening of [`evlap::opt::bound::tighten`] that `solves` solves allow: floors at every
+/// fourth checkpoint in two rounds when a trial of those fits, else at every eighth in one.
+pub fn tighten_settings(
+    solves: usize,
+    checkpoints: usize,
+) -> evlap::opt::bound::tighten::TightenSettings {
+    use evlap::opt::bound::tighten::TightenSettings;
+    let fine = TightenSettings {
+        trials: 1,
+        rounds: 2,
+        checkpoint_stride: 4,
+        ..TightenSettings::default()
+    };
+    let coarse = TightenSettings {
+        trials: 1,
+        rounds: 1,
+        checkpoint_stride: 8,
+        ..TightenSettings::default()
+    };
+    let pick = if solves >= fine.solves(checkpoints) {
+        fine
+    } else {
+        coarse
+    };
+    let per_trial = pick.solves(checkpoints) - 1;
+    TightenSettings {
+        trials: solves.saturating_sub(1) / per_trial.max(1),
+        ..pick
+    }
+}
+
+/// The bound for `rules` tightened by the charge floors of fast races
+/// ([`evlap::opt::bound::tighten`]) on a 20 m grid, after at most `solves` solves; valid for
+/// every strategy of `space`. `None` when the program does not solve or no trial fits.
+pub fn tightened_bound(
+    sc: &Scenario,
+    rules: &evlap::sim::race::RaceRules,
+    space: &StrategySpace,
+    solves: usize,
+) -> anyhow::Result<Option<evlap::opt::bound::tighten::TightenedBound>> {
+    use evlap::opt::bound::tighten::tightened_bound;
+    let mut settings = race_bound_settings(sc, rules, space);
+    settings.grid_step_m = TIGHTEN_GRID_M;
+    let checkpoints = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &settings)?
+        .checkpoints()
+        .len();
+    let ts = tighten_settings(solves, checkpoints);
+    if ts.trials == 0 {
+        return Ok(None);
+    }
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let report = |b: f64, n: usize| {
+        if tty {
+            eprint!("\r  tightening the bound: {b:.1} s after {n} solves   ");
+        }
+    };
+    let r = tightened_bound(&sc.car, &sc.track, &settings, &ts, &report)?;
+    if tty {
+        eprintln!();
+    }
+    Ok(r)
 }
 
 /// The bound's settings for `rules`, valid for every strategy of `space`.
@@ -401,38 +472,10 @@ pub fn race_bound_settings(
     )
 }
 
-/// The bound for `rules` partitioned on the charge drawn ([`evlap::opt::bound::partition`]) on a
-/// 20 m grid, after at most `solves` solves; valid for every strategy of `space`.
-pub fn partition_bound(
-    sc: &Scenario,
-    rules: &evlap::sim::race::RaceRules,
-    space: &StrategySpace,
-    solves: usize,
-) -> anyhow::Result<Option<evlap::opt::bound::partition::PartitionBound>> {
-    use evlap::opt::bound::partition::{PartitionSettings, partition_bound};
-    let mut settings = race_bound_settings(sc, rules, space);
-    settings.grid_step_m = PARTITION_GRID_M;
-    let ps = PartitionSettings {
-        max_solves: solves,
-        ..PartitionSettings::default()
-    };
-    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let report = |b: f64, n: usize| {
-        if tty {
-            eprint!("\r  partitioning the bound: {b:.1} s after {n} of {solves} solves   ");
-        }
-    };
-    let r = partition_bound(&sc.car, &sc.track, &settings, &ps, &report)?;
-    if tty {
-        eprintln!();
-    }
-    Ok(r)
-}
-
-/// Grid of the partitioned bound, m: a race solve takes about a second (a sixth of the 5 m
-/// grid's) and the plain bound is 0.9 % looser than on the 5 m grid (kv40, 9.2 A, measured
-/// 2026-12-14).
-pub const PARTITION_GRID_M: f64 = 20.0;
+/// Grid of the tightened bound, m: a race solve takes 2–3 s (a sixth of the 5 m grid's) and the
+/// plain bound is 0.6 % looser than on the 5 m grid (kv40, 9.2 A: 1271.8 s against 1279.3 s,
+/// measured 2026-12-14).
+pub const TIGHTEN_GRID_M: f64 = 20.0;
 
 /// The bound's time, s, if it solved.
 pub fn bound_time_s(b: &evlap::opt::bound::BoundResult) -> Option<f64> {

@@ -83,8 +83,8 @@ pub struct Args {
     /// Current-cap knots along the lap (0: no cap profile, the controller's limit).
     #[arg(long, default_value_t = 12)]
     cap_knots: usize,
-    /// Solves of the lower bound's partition on the charge drawn, which tightens it (0 or 1: the
-    /// plain bound). Default: 12, or one per 10 s of --time (at most 400).
+    /// Solves that tighten the lower bound with the charge fast races must draw (below 10: the
+    /// plain bound). Default: 12, or one per 5 s of --time (at most 400).
     #[arg(long)]
     bound_solves: Option<usize>,
     /// Output folder (default: a new folder under results/).
@@ -114,7 +114,7 @@ struct RunSettings {
     bound_solves: usize,
 }
 
-/// Partition solves of the bound without --time or --bound-solves.
+/// Tightening solves of the bound without --time or --bound-solves.
 const DEFAULT_BOUND_SOLVES: usize = 12;
 
 /// Default evaluation budget without --time or --evals.
@@ -126,11 +126,11 @@ struct Summary<'a> {
     race: common::RaceSummary<'a>,
     bound_s: Option<f64>,
     gap: Option<f64>,
-    /// The plain bound (5 m grid), s.
+    /// The plain bound (10 m grid), s.
     bound_plain_s: Option<f64>,
-    /// The partitioned bound (20 m grid), s, and its solves.
-    bound_partition_s: Option<f64>,
-    bound_partition_solves: usize,
+    /// The tightened bound (20 m grid), s, and its solves.
+    bound_tightened_s: Option<f64>,
+    bound_tightened_solves: usize,
     evaluations: u64,
     simulated_steps: u64,
     seed: u64,
@@ -191,7 +191,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 cap_knots: a.cap_knots,
                 bound_solves: a.bound_solves.unwrap_or_else(|| {
                     a.time.map_or(DEFAULT_BOUND_SOLVES, |d| {
-                        ((d.as_secs_f64() / 10.0) as usize).clamp(DEFAULT_BOUND_SOLVES, 400)
+                        ((d.as_secs_f64() / 5.0) as usize).clamp(DEFAULT_BOUND_SOLVES, 400)
                     })
                 }),
             };
@@ -229,13 +229,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let bound = common::race_bound(&sc, &rules, &space)?;
     let plain_s = common::bound_time_s(&bound);
-    let partition = match plain_s {
-        Some(_) if settings.bound_solves > 1 => {
-            common::partition_bound(&sc, &rules, &space, settings.bound_solves)?
+    let tightened = match plain_s {
+        Some(_) if rules.attacks > 1 => {
+            common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?
         }
         _ => None,
     };
-    let bound_s = match (plain_s, &partition) {
+    let bound_s = match (plain_s, &tightened) {
         (Some(b), Some(p)) => Some(b.max(p.time_s)),
         (b, _) => b,
     };
@@ -313,8 +313,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         bound_s,
         gap: bound_s.map(|b| (outcome.total_time_s - b) / b),
         bound_plain_s: plain_s,
-        bound_partition_s: partition.as_ref().map(|p| p.time_s),
-        bound_partition_solves: partition.as_ref().map_or(0, |p| p.solves),
+        bound_tightened_s: tightened.as_ref().map(|p| p.time_s),
+        bound_tightened_solves: tightened.as_ref().map_or(0, |p| p.solves),
         evaluations: log.evaluations,
         simulated_steps: log.steps,
         seed: settings.seed,
@@ -350,9 +350,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             mmss(b),
             100.0 * (outcome.total_time_s - b) / b
         );
-        if let (Some(plain), Some(p)) = (plain_s, &partition) {
+        if let (Some(plain), Some(p)) = (plain_s, &tightened) {
             println!(
-                "    plain bound {plain:.1} s; partitioned on the charge drawn {:.1} s ({} solves)",
+                "    plain bound {plain:.1} s; tightened by the charge of fast races {:.1} s ({} solves)",
                 p.time_s, p.solves
             );
         }

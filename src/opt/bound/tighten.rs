@@ -1,0 +1,201 @@
+//! Tightening the bound with the charge every fast race must have drawn.
+//!
+//! The program credits each segment with the battery of the SOC range it can be in, and the
+//! a-priori range of R5 assumes the least charge that reaches the segment at all: a race that
+//! crawls. A race that finishes within `T` seconds cannot crawl, and has drawn more.
+//!
+//! **Floors under a time cap.** Let `F_c(T)` be the least cumulative charge at checkpoint `c`
+//! over the program's points whose race time is at most `T` (one solve per checkpoint, with the
+//! charge at `c` as the objective). Every race of at most `T` seconds is such a point, so it has
+//! drawn at least `F_c(T)` by `c`. With those floors in the box the program's battery is
+//! tighter, and the floors can be computed again inside it (`rounds`): each round holds every
+//! race of at most `T` seconds.
+//!
+//! **The bound.** Let `T_f(T)` be the least race time with the floors of `T`. A race either takes
+//! more than `T`, or satisfies the floors and takes at least `T_f(T)`: so `min(T, T_f(T))` is a
+//! lower bound for any `T` (and `T` itself when no point of the program finishes within `T`).
+//! `T_f` falls as `T` rises, and the best `T` is the crossing `T_f(T) = T`, bracketed between
+//! the untightened bound and `T_f` of the first trial and bisected for a fixed number of trials,
+//! so that the result does not depend on the machine.
+
+use rayon::prelude::*;
+
+use super::problem::ChargeBox;
+use super::{BoundError, BoundProblem, BoundSettings, BoundStatus};
+use crate::model::Car;
+use crate::model::track::Track;
+
+/// How the tightening proceeds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TightenSettings {
+    /// Trial time caps after the untightened solve.
+    pub trials: usize,
+    /// Rounds of floors per trial.
+    pub rounds: usize,
+    /// Floors at every this many checkpoints.
+    pub checkpoint_stride: usize,
+    /// The first trial cap, as a multiple of the untightened bound.
+    pub first_cap: f64,
+}
+
+impl Default for TightenSettings {
+    fn default() -> Self {
+        Self {
+            trials: 3,
+            rounds: 2,
+            checkpoint_stride: 4,
+            first_cap: 1.03,
+        }
+    }
+}
+
+impl TightenSettings {
+    /// Solves the tightening makes on a race with `checkpoints` SOC checkpoints, at most.
+    pub fn solves(&self, checkpoints: usize) -> usize {
+        1 + self.trials * (self.rounds * self.points(checkpoints).len() + 1)
+    }
+
+    /// The checkpoints that get floors (the last ends the race: the charge budget bounds it).
+    fn points(&self, checkpoints: usize) -> Vec<usize> {
+        let stride = self.checkpoint_stride.max(1);
+        (0..checkpoints.saturating_sub(1))
+            .filter(|c| (c + 1) % stride == 0)
+            .collect()
+    }
+}
+
+/// The tightened bound.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TightenedBound {
+    /// Lower bound on the race time, s.
+    pub time_s: f64,
+    /// The untightened bound on the same grid, s.
+    pub untightened_s: f64,
+    /// The time cap whose floors gave the bound, s.
+    pub cap_s: f64,
+    /// The floors of that cap at the checkpoints, C (0: none).
+    pub floors_c: Vec<f64>,
+    /// Solves made.
+    pub solves: usize,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+/// What one trial cap gives.
+enum Trial {
+    /// No point of the program finishes within the cap: the cap is a bound.
+    Empty,
+    /// The floors, and the least race time with them (`None`: that solve did not finish).
+    Floors(Vec<f64>, Option<f64>),
+}
+
+fn trial(
+    car: &Car,
+    track: &Track,
+    settings: &BoundSettings,
+    ts: &TightenSettings,
+    cap_s: f64,
+    solves: &mut usize,
+) -> Result<Trial, BoundError> {
+    let mut cbox = ChargeBox {
+        max_time_s: Some(cap_s),
+        ..ChargeBox::default()
+    };
+    for _ in 0..ts.rounds {
+        let p = BoundProblem::in_box(car, track, settings, &cbox)?;
+        let k = p.checkpoints().len();
+        let points = ts.points(k);
+        *solves += points.len();
+        let least: Vec<Result<Option<f64>, BoundError>> = points
+            .par_iter()
+            .map(|&c| p.least_checkpoint_charge_c(c))
+            .collect();
+        cbox.lower_c.resize(k, 0.0);
+        for (&c, q) in points.iter().zip(least) {
+            match q {
+                Ok(Some(q)) => cbox.lower_c[c] = cbox.lower_c[c].max(q),
+                Ok(None) => return Ok(Trial::Empty),
+                // A solve that did not finish gives no floor; the others still hold.
+                Err(BoundError::Solver(_)) => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    let floors = cbox.lower_c.clone();
+    cbox.max_time_s = None;
+    *solves += 1;
+    let r = BoundProblem::in_box(car, track, settings, &cbox)?.solve()?;
+    Ok(match (r.status, r.solution) {
+        (BoundStatus::Infeasible, _) => Trial::Empty,
+        (BoundStatus::Solved | BoundStatus::AlmostSolved, Some(s)) => {
+            Trial::Floors(floors, Some(s.total_time_s))
+        }
+        _ => Trial::Floors(floors, None),
+    })
+}
+
+/// Tightens the bound of `settings` by charge floors under time caps (see the module).
+/// `progress` is called after each trial with the bound so far and the solves made. `None` when
+/// the untightened program does not solve.
+pub fn tightened_bound(
+    car: &Car,
+    track: &Track,
+    settings: &BoundSettings,
+    ts: &TightenSettings,
+    progress: &(dyn Fn(f64, usize) + Sync),
+) -> Result<Option<TightenedBound>, BoundError> {
+    let t0 = std::time::Instant::now();
+    let root = BoundProblem::new(car, track, settings)?.solve()?;
+    let Some(untightened_s) = root
+        .solution
+        .filter(|_| matches!(root.status, BoundStatus::Solved | BoundStatus::AlmostSolved))
+        .map(|s| s.total_time_s)
+    else {
+        return Ok(None);
+    };
+    let mut solves = 1;
+    progress(untightened_s, solves);
+    let mut best = (untightened_s, untightened_s, Vec::new());
+    // The crossing lies in [lo, hi].
+    let (mut lo, mut hi) = (untightened_s, f64::INFINITY);
+    let mut cap = untightened_s * ts.first_cap;
+    for _ in 0..ts.trials {
+        match trial(car, track, settings, ts, cap, &mut solves)? {
+            Trial::Empty => {
+                if cap > best.0 {
+                    best = (cap, cap, Vec::new());
+                }
+                lo = cap;
+            }
+            Trial::Floors(floors, Some(tf)) => {
+                let b = tf.min(cap);
+                if b > best.0 {
+                    best = (b, cap, floors);
+                }
+                if tf >= cap {
+                    lo = cap;
+                    hi = hi.min(tf);
+                } else {
+                    lo = lo.max(tf);
+                    hi = cap;
+                }
+            }
+            // No conclusion at this cap: look lower.
+            Trial::Floors(_, None) => hi = cap,
+        }
+        progress(best.0, solves);
+        cap = if hi.is_finite() {
+            0.5 * (lo + hi)
+        } else {
+            lo * ts.first_cap
+        };
+    }
+    Ok(Some(TightenedBound {
+        time_s: best.0,
+        untightened_s,
+        cap_s: best.1,
+        floors_c: best.2,
+        solves,
+        wall_s: t0.elapsed().as_secs_f64(),
+    }))
+}
