@@ -982,21 +982,10 @@ fn every_counted_race_lies_in_a_piece_of_the_partition_whose_bound_is_below_it()
     let checkpoints = BoundProblem::new(&sc.car, &sc.track, &s)
         .unwrap()
         .checkpoints();
-    let mut n = 0;
-    for p in race_plans(&sc) {
-        let (runs, out) = run_race(
-            &sc.car,
-            &sc.track,
-            &sc.kernel(),
-            &sc.car.params,
-            &p.attack_strategies(),
-            &rules,
-        );
-        if !out.feasible() {
-            continue;
-        }
-        n += 1;
-        let q = charge_at_checkpoints(&sc, &runs, &checkpoints);
+    let races = counted_races(&sc, &rules, &checkpoints);
+    assert!(races.len() >= 4, "only {} plans count", races.len());
+    for (t, q) in &races {
+        let t = *t;
         let inside: Vec<f64> = pb
             .pieces
             .iter()
@@ -1008,7 +997,6 @@ fn every_counted_race_lies_in_a_piece_of_the_partition_whose_bound_is_below_it()
             })
             .map(|(_, t)| *t)
             .collect();
-        let t = out.total_time_s;
         eprintln!(
             "race {t:.1} s in {} piece(s), bounds {inside:.1?}",
             inside.len()
@@ -1023,7 +1011,33 @@ fn every_counted_race_lies_in_a_piece_of_the_partition_whose_bound_is_below_it()
         );
         assert!(pb.time_s <= t);
     }
-    assert!(n >= 4, "only {n} plans count");
+}
+
+/// The counted races of [`race_plans`]: time, s, and the charge drawn by each checkpoint, C.
+fn counted_races(
+    sc: &Scenario,
+    rules: &RaceRules,
+    checkpoints: &[(usize, f64)],
+) -> Vec<(f64, Vec<f64>)> {
+    race_plans(sc)
+        .iter()
+        .filter_map(|p| {
+            let (runs, out) = run_race(
+                &sc.car,
+                &sc.track,
+                &sc.kernel(),
+                &sc.car.params,
+                &p.attack_strategies(),
+                rules,
+            );
+            out.feasible().then(|| {
+                (
+                    out.total_time_s,
+                    charge_at_checkpoints(sc, &runs, checkpoints),
+                )
+            })
+        })
+        .collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1040,25 +1054,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
     let checkpoints = BoundProblem::new(&sc.car, &sc.track, &s)
         .unwrap()
         .checkpoints();
-    let races: Vec<(f64, Vec<f64>)> = race_plans(&sc)
-        .iter()
-        .filter_map(|p| {
-            let (runs, out) = run_race(
-                &sc.car,
-                &sc.track,
-                &sc.kernel(),
-                &sc.car.params,
-                &p.attack_strategies(),
-                &rules,
-            );
-            out.feasible().then(|| {
-                (
-                    out.total_time_s,
-                    charge_at_checkpoints(&sc, &runs, &checkpoints),
-                )
-            })
-        })
-        .collect();
+    let races = counted_races(&sc, &rules, &checkpoints);
     assert!(races.len() >= 4, "only {} plans count", races.len());
 
     // A cap above some of the races: their charges must clear the floors it gives.
@@ -1088,7 +1084,11 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
     assert!(tb.floors_c.iter().any(|&f| f > 0.0), "no floor at all");
     let mut within = 0;
     for (t, q) in &races {
-        assert!(tb.time_s <= *t, "bound {} s above a race of {t} s", tb.time_s);
+        assert!(
+            tb.time_s <= *t,
+            "bound {} s above a race of {t} s",
+            tb.time_s
+        );
         if *t <= cap {
             within += 1;
             for (c, (&qc, &f)) in q.iter().zip(&tb.floors_c).enumerate() {
@@ -1111,7 +1111,13 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
     let tb = tightened_bound(&sc.car, &sc.track, &s, &near, &|_, _| {})
         .unwrap()
         .unwrap();
-    eprintln!("tightened {:.1} s from {:.1} s", tb.time_s, tb.untightened_s);
-    assert!(tb.time_s > tb.untightened_s * 1.005, "the floors did not tighten");
+    eprintln!(
+        "tightened {:.1} s from {:.1} s",
+        tb.time_s, tb.untightened_s
+    );
+    assert!(
+        tb.time_s > tb.untightened_s * 1.005,
+        "the floors did not tighten"
+    );
     assert!(races.iter().all(|r| tb.time_s <= r.0));
 }

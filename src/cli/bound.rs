@@ -42,7 +42,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     partition_solves: usize,
     /// Also tighten the bound by the charge that fast races must draw, with at most this many
-    /// solves on the same grid, and print it (0: none; 3 attacks only). See
+    /// solves on the same grid, and print it (0: none). See
     /// `evlap::opt::bound::tighten`.
     #[arg(long, default_value_t = 0)]
     tighten_solves: usize,
@@ -104,7 +104,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None
     };
 
-    let tightened = if a.tighten_solves > 1 && a.attacks > 1 && r.solution.is_some() {
+    let tightened = if a.tighten_solves > 1 && r.solution.is_some() {
         use evlap::opt::bound::tighten::tightened_bound;
         let ts = super::common::tighten_settings(a.tighten_solves, problem.checkpoints().len());
         if ts.trials > 0 {

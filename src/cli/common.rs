@@ -390,8 +390,8 @@ pub fn race_bound(
     Ok(evlap::opt::bound::bound(&sc.car, &sc.track, &settings)?)
 }
 
-/// Grid of the plain race bound, m: on kv40's race at 9.2 A it is 0.04 % looser than the 5 m
-/// grid (1279.8 s against 1279.3 s) and solves in a third of the time (6 s against 17 s,
+/// Grid of the plain race bound, m: on kv40's race at 9.2 A it is 0.4 % looser than the 5 m
+/// grid (1274.5 s against 1279.3 s) and solves in a third of the time (4.7 s against 14.0 s,
 /// measured 2026-12-14). A single lap keeps the 5 m grid.
 pub const RACE_GRID_M: f64 = 10.0;
 

@@ -230,9 +230,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let bound = common::race_bound(&sc, &rules, &space)?;
     let plain_s = common::bound_time_s(&bound);
     let tightened = match plain_s {
-        Some(_) if rules.attacks > 1 => {
-            common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?
-        }
+        Some(_) => common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?,
         _ => None,
     };
     let bound_s = match (plain_s, &tightened) {

@@ -128,9 +128,11 @@
 //! forms were measured and do not bind on kv40: a budget on the charge drawn above each of 8
 //! current levels, and the least time to draw the cumulative charge at the largest rate. The
 //! program takes it in through the a-priori SOC per segment (R5) and through floors and ceilings
-//! on the cumulative charge at the checkpoints ([`ChargeBox`]); [`partition`] splits the races
-//! on those and takes the least bound over the pieces (on kv40's race: 1225.5 s → 1252.8 s
-//! after 39 solves on a 20 m grid).
+//! on the cumulative charge at the checkpoints ([`ChargeBox`]): [`tighten`] puts in the floors
+//! that every race within a time cap must clear (on kv40's race, 20 m grid: 1271.8 s → 1308.4 s
+//! after 106 solves), and [`partition`] splits the races on floors and ceilings and takes the
+//! least bound over the pieces (before the per-gear losses: 1225.5 s → 1252.8 s after 39
+//! solves).
 //!
 //! Not covered: rounding, and the solver's tolerances (duality gap 1e-7), both far below every
 //! modelling margin above. The kernel-lag corrections are for `sim_dt_s`; set it to the step the

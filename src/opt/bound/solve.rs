@@ -69,8 +69,13 @@ pub(crate) fn least_checkpoint_charge(
         .map_err(|e| BoundError::Solver(e.to_string()))?;
     s.solve();
     match BoundStatus::of(s.solution.status) {
+        // The lesser of the primal and the dual objective: the dual one is below the optimum
+        // (weak duality) when the solve stops short of full accuracy.
         BoundStatus::Solved | BoundStatus::AlmostSolved => {
-            Ok(Some(s.solution.x[l.checkpoint(c).0].max(0.0) * l.q_cp_ref))
+            let sol = &s.solution;
+            Ok(Some(
+                sol.obj_val.min(sol.obj_val_dual).max(0.0) * l.q_cp_ref,
+            ))
         }
         BoundStatus::Infeasible => Ok(None),
         other => Err(BoundError::Solver(format!(
