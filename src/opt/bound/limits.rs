@@ -77,15 +77,9 @@ pub struct RelaxedCar {
     pub friction_current_a: f64,
     /// Armature resistance `R_a`, Ω.
     pub armature_resistance_ohm: f64,
-    /// Battery energy per joule of wheel work through the back-EMF of the affine bound,
-    /// `K_e / (a η_g η_c)`.
-    pub emf_j_per_wheel_j: f64,
     /// Every gear of the hub, in the car's order (R4): each term of the loss at the gear that
     /// does the work.
     pub gears: Vec<RelaxedGear>,
-    /// Battery energy per metre driven with torque, from the friction current in the top gear,
-    /// `K_e I₀ (G/r_w)_min / η_c`, J/m.
-    pub friction_j_per_m: f64,
     /// Copper loss at the duty limit per `(F v / V_b)²`, `R_a K_e² / (k_T² η_g² η_c)`, W·V²/W².
     pub duty_copper_v2_per_w: f64,
     /// Largest pack open-circuit voltage over the SOC range, V.
@@ -147,14 +141,6 @@ impl RelaxedCar {
         if !(eta_g > 0.0 && fpn > 0.0) {
             return Err(BoundError::Car("the drivetrain transmits no force".into()));
         }
-        // Motor rad/s per m/s of car speed in the top gear.
-        let omega_per_v_min = car
-            .gears
-            .rpm_per_mps
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
-            * crate::model::motor::RPM_TO_RAD_PER_S;
         let eta_c = match car.controller.model {
             BatteryCurrentModel::PowerBalance => car.controller.efficiency,
             BatteryCurrentModel::EqualsDemand => 1.0,
@@ -173,7 +159,6 @@ impl RelaxedCar {
                     battery_j_per_wheel_j: ke / (k_t * eta * eta_c),
                     copper_w_per_n2: ra / (k_t * fpn_g).powi(2),
                     force_per_nm: fpn_g,
-                    omega_per_mps,
                     friction_j_per_m: ke * i0 * omega_per_mps / eta_c,
                     back_emf_v_per_mps: ke * omega_per_mps,
                 }
@@ -235,9 +220,7 @@ impl RelaxedCar {
             torque_slope_nm_per_a: slope,
             friction_current_a: i0,
             armature_resistance_ohm: ra,
-            emf_j_per_wheel_j: ke / (slope * eta_g * eta_c),
             gears,
-            friction_j_per_m: ke * i0 * omega_per_v_min / eta_c,
             duty_copper_v2_per_w: ra * ke * ke / (k_t * k_t * eta_g * eta_g * eta_c),
             ocv_max_v,
             resistance_min_ohm,
@@ -402,8 +385,6 @@ pub struct RelaxedGear {
     pub copper_w_per_n2: f64,
     /// Wheel force per N·m of motor torque, N/(N·m).
     pub force_per_nm: f64,
-    /// Motor speed per car speed, rad/s per m/s.
-    pub omega_per_mps: f64,
     /// Battery energy per metre driven with torque from the friction current,
     /// `K_e I₀ ω/v / η_c`, J/m.
     pub friction_j_per_m: f64,
