@@ -1051,22 +1051,14 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
     let rules = kv40_rules(&sc, AttackStart::Standing);
     let mut s = BoundSettings::for_race(&sc, &rules, 8.0, 0.0);
     s.grid_step_m = 20.0;
-    let checkpoints = BoundProblem::new(&sc.car, &sc.track, &s)
-        .unwrap()
-        .checkpoints();
-    let races = counted_races(&sc, &rules, &checkpoints);
+    let root = BoundProblem::new(&sc.car, &sc.track, &s).unwrap();
+    let races = counted_races(&sc, &rules, &root.checkpoints());
     assert!(races.len() >= 4, "only {} plans count", races.len());
 
     // A cap above some of the races: their charges must clear the floors it gives.
     let slowest = races.iter().map(|r| r.0).fold(0.0, f64::max);
     let fastest = races.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
-    let plain = BoundProblem::new(&sc.car, &sc.track, &s)
-        .unwrap()
-        .solve()
-        .unwrap()
-        .solution
-        .unwrap()
-        .total_time_s;
+    let plain = root.solve().unwrap().time_s().unwrap();
     let cap = 0.5 * (fastest + slowest);
     let wide = TightenSettings {
         trials: 1,
@@ -1074,7 +1066,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         checkpoint_stride: 8,
         first_cap: cap / plain,
     };
-    let tb = tightened_bound(&sc.car, &sc.track, &s, &wide, &|_, _| {})
+    let tb = tightened_bound(&sc.car, &sc.track, &root, &wide, &|_, _| {})
         .unwrap()
         .unwrap();
     eprintln!(
@@ -1108,7 +1100,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         checkpoint_stride: 8,
         first_cap: 1.03,
     };
-    let tb = tightened_bound(&sc.car, &sc.track, &s, &near, &|_, _| {})
+    let tb = tightened_bound(&sc.car, &sc.track, &root, &near, &|_, _| {})
         .unwrap()
         .unwrap();
     eprintln!(

@@ -105,10 +105,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
 
     let tightened = if a.tighten_solves > 1 && r.solution.is_some() {
-        use evlap::opt::bound::tighten::tightened_bound;
-        let ts = super::common::tighten_settings(a.tighten_solves, problem.checkpoints().len());
+        use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
+        let ts = TightenSettings::within(a.tighten_solves, problem.checkpoints().len());
         if ts.trials > 0 {
-            tightened_bound(&sc.car, &sc.track, &s, &ts, &|_, _| {})?
+            tightened_bound(&sc.car, &sc.track, &problem, &ts, &|_, _| {})?
         } else {
             None
         }

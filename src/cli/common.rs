@@ -395,37 +395,6 @@ pub fn race_bound(
 /// measured 2026-12-14). A single lap keeps the 5 m grid.
 pub const RACE_GRID_M: f64 = 10.0;
 
-/// The tightening of [`evlap::opt::bound::tighten`] that `solves` solves allow: floors at every
-/// fourth checkpoint in two rounds when a trial of those fits, else at every eighth in one.
-pub fn tighten_settings(
-    solves: usize,
-    checkpoints: usize,
-) -> evlap::opt::bound::tighten::TightenSettings {
-    use evlap::opt::bound::tighten::TightenSettings;
-    let fine = TightenSettings {
-        trials: 1,
-        rounds: 2,
-        checkpoint_stride: 4,
-        ..TightenSettings::default()
-    };
-    let coarse = TightenSettings {
-        trials: 1,
-        rounds: 1,
-        checkpoint_stride: 8,
-        ..TightenSettings::default()
-    };
-    let pick = if solves >= fine.solves(checkpoints) {
-        fine
-    } else {
-        coarse
-    };
-    let per_trial = pick.solves(checkpoints) - 1;
-    TightenSettings {
-        trials: solves.saturating_sub(1) / per_trial.max(1),
-        ..pick
-    }
-}
-
 /// The bound for `rules` tightened by the charge floors of fast races
 /// ([`evlap::opt::bound::tighten`]) on a 20 m grid, after at most `solves` solves; valid for
 /// every strategy of `space`. `None` when the program does not solve or no trial fits.
@@ -435,13 +404,11 @@ pub fn tightened_bound(
     space: &StrategySpace,
     solves: usize,
 ) -> anyhow::Result<Option<evlap::opt::bound::tighten::TightenedBound>> {
-    use evlap::opt::bound::tighten::tightened_bound;
+    use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
     let mut settings = race_bound_settings(sc, rules, space);
     settings.grid_step_m = TIGHTEN_GRID_M;
-    let checkpoints = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &settings)?
-        .checkpoints()
-        .len();
-    let ts = tighten_settings(solves, checkpoints);
+    let root = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &settings)?;
+    let ts = TightenSettings::within(solves, root.checkpoints().len());
     if ts.trials == 0 {
         return Ok(None);
     }
@@ -451,7 +418,7 @@ pub fn tightened_bound(
             eprint!("\r  tightening the bound: {b:.1} s after {n} solves   ");
         }
     };
-    let r = tightened_bound(&sc.car, &sc.track, &settings, &ts, &report)?;
+    let r = tightened_bound(&sc.car, &sc.track, &root, &ts, &report)?;
     if tty {
         eprintln!();
     }
@@ -476,15 +443,6 @@ pub fn race_bound_settings(
 /// plain bound is 0.6 % looser than on the 5 m grid (kv40, 9.2 A: 1271.8 s against 1279.3 s,
 /// measured 2026-12-14).
 pub const TIGHTEN_GRID_M: f64 = 20.0;
-
-/// The bound's time, s, if it solved.
-pub fn bound_time_s(b: &evlap::opt::bound::BoundResult) -> Option<f64> {
-    use evlap::opt::bound::BoundStatus;
-    matches!(b.status, BoundStatus::Solved | BoundStatus::AlmostSolved)
-        .then_some(())
-        .and(b.solution.as_ref())
-        .map(|s| s.total_time_s)
-}
 
 /// A strategy optimised in one decision space.
 pub struct Optimised {

@@ -228,10 +228,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         eprintln!("computing the lower bound …");
     }
     let bound = common::race_bound(&sc, &rules, &space)?;
-    let plain_s = common::bound_time_s(&bound);
-    let tightened = match plain_s {
-        Some(_) => common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?,
-        _ => None,
+    let plain_s = bound.time_s();
+    let tightened = if plain_s.is_some() {
+        common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?
+    } else {
+        None
     };
     let bound_s = match (plain_s, &tightened) {
         (Some(b), Some(p)) => Some(b.max(p.time_s)),

@@ -109,7 +109,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut csv = String::from("budget_wh,bound_s,race_time_s,energy_wh,feasible,gap\n");
     let mut front = Vec::new();
     for (&budget, b) in budgets.iter().zip(&bounds) {
-        let bound_s = common::bound_time_s(b);
+        let bound_s = b.time_s();
         let mut r = rules;
         r.energy_budget_wh = Some(budget);
         let space = common::default_space(&sc, r.attacks, 24, 12, common::GLOBAL_SHIFT);
@@ -169,7 +169,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let bound_points: Vec<(f64, f64)> = budgets
             .iter()
             .zip(&bounds)
-            .filter_map(|(&e, b)| common::bound_time_s(b).map(|t| (e, t)))
+            .filter_map(|(&e, b)| b.time_s().map(|t| (e, t)))
             .collect();
         let search_points: Vec<(f64, f64)> = front
             .iter()

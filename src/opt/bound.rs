@@ -530,6 +530,13 @@ pub struct BoundResult {
     pub constraints: usize,
 }
 
+impl BoundResult {
+    /// The bound on the time, s, when the solve solved (the solution is there only then).
+    pub fn time_s(&self) -> Option<f64> {
+        self.solution.as_ref().map(|s| s.total_time_s)
+    }
+}
+
 /// The bound's program for one car, track and settings, ready to solve.
 #[derive(Debug, Clone)]
 pub struct BoundProblem {

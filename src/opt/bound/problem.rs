@@ -240,9 +240,9 @@ pub(crate) fn build(
         .map(|g| g.battery_j_per_wheel_j)
         .fold(alpha, f64::max);
     let eta_c = rc.controller_efficiency;
-    // Copper coefficient after the kernel's lag: ρ/η_c − 1.5 α dt / (2 m_eff) (γ = 1), and the
-    // part of it that cannot be absorbed, bounded with F ≤ F_max.
-    // Each gear's copper coefficient less the same lag allowance; the lowest gear has the least.
+    // Copper coefficients after the kernel's lag: each gear's ρ_g/η_c less the same
+    // 1.5 α dt / (2 m_eff) (γ = 1); the lowest gear's is the least, and what of the lag it cannot
+    // absorb is bounded with F ≤ F_max.
     let lag_copper = 1.5 * alpha_lag * dt / (2.0 * m_eff);
     let copper = rc.copper_w_per_n2 / eta_c - lag_copper;
     let (copper_pos, copper_rest_w) = if copper >= 0.0 {

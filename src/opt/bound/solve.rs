@@ -50,8 +50,13 @@ fn settings(p: &BoundProblem) -> Result<DefaultSettings<f64>, BoundError> {
 
 /// A solver set up for the problem.
 pub(crate) fn solver(p: &BoundProblem) -> Result<DefaultSolver<f64>, BoundError> {
+    solver_with_cost(p, &p.program.data.q)
+}
+
+/// A solver for the problem's constraints with the linear cost `q` instead of the time.
+fn solver_with_cost(p: &BoundProblem, q: &[f64]) -> Result<DefaultSolver<f64>, BoundError> {
     let d = &p.program.data;
-    DefaultSolver::new(&d.p, &d.q, &d.a, &d.b, &d.cones, settings(p)?)
+    DefaultSolver::new(&d.p, q, &d.a, &d.b, &d.cones, settings(p)?)
         .map_err(|e| BoundError::Solver(e.to_string()))
 }
 
@@ -61,12 +66,10 @@ pub(crate) fn least_checkpoint_charge(
     p: &BoundProblem,
     c: usize,
 ) -> Result<Option<f64>, BoundError> {
-    let d = &p.program.data;
     let l = &p.program.layout;
-    let mut q = vec![0.0; d.q.len()];
+    let mut q = vec![0.0; p.program.data.q.len()];
     q[l.checkpoint(c).0] = 1.0;
-    let mut s = DefaultSolver::new(&d.p, &q, &d.a, &d.b, &d.cones, settings(p)?)
-        .map_err(|e| BoundError::Solver(e.to_string()))?;
+    let mut s = solver_with_cost(p, &q)?;
     s.solve();
     match BoundStatus::of(s.solution.status) {
         // The lesser of the primal and the dual objective: the dual one is below the optimum

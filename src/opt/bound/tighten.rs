@@ -50,6 +50,34 @@ impl Default for TightenSettings {
 }
 
 impl TightenSettings {
+    /// The tightening that `solves` solves allow on a race with `checkpoints` SOC checkpoints:
+    /// floors at every fourth checkpoint in two rounds when a trial of those fits, else at every
+    /// eighth in one, and as many trials as fit (none when not one does).
+    pub fn within(solves: usize, checkpoints: usize) -> Self {
+        let fine = Self {
+            trials: 1,
+            rounds: 2,
+            checkpoint_stride: 4,
+            ..Self::default()
+        };
+        let coarse = Self {
+            trials: 1,
+            rounds: 1,
+            checkpoint_stride: 8,
+            ..Self::default()
+        };
+        let pick = if solves >= fine.solves(checkpoints) {
+            fine
+        } else {
+            coarse
+        };
+        let per_trial = pick.solves(checkpoints) - 1;
+        Self {
+            trials: solves.saturating_sub(1) / per_trial.max(1),
+            ..pick
+        }
+    }
+
     /// Solves the tightening makes on a race with `checkpoints` SOC checkpoints, at most.
     pub fn solves(&self, checkpoints: usize) -> usize {
         1 + self.trials * (self.rounds * self.points(checkpoints).len() + 1)
@@ -125,32 +153,26 @@ fn trial(
     cbox.max_time_s = None;
     *solves += 1;
     let r = BoundProblem::in_box(car, track, settings, &cbox)?.solve()?;
-    Ok(match (r.status, r.solution) {
-        (BoundStatus::Infeasible, _) => Trial::Empty,
-        (BoundStatus::Solved | BoundStatus::AlmostSolved, Some(s)) => {
-            Trial::Floors(floors, Some(s.total_time_s))
-        }
-        _ => Trial::Floors(floors, None),
+    Ok(if r.status == BoundStatus::Infeasible {
+        Trial::Empty
+    } else {
+        Trial::Floors(floors, r.time_s())
     })
 }
 
-/// Tightens the bound of `settings` by charge floors under time caps (see the module).
-/// `progress` is called after each trial with the bound so far and the solves made. `None` when
-/// the untightened program does not solve.
+/// Tightens the bound of `root` (the untightened program of `car` on `track`) by charge floors
+/// under time caps (see the module). `progress` is called after each trial with the bound so far
+/// and the solves made. `None` when the untightened program does not solve.
 pub fn tightened_bound(
     car: &Car,
     track: &Track,
-    settings: &BoundSettings,
+    root: &BoundProblem,
     ts: &TightenSettings,
     progress: &(dyn Fn(f64, usize) + Sync),
 ) -> Result<Option<TightenedBound>, BoundError> {
     let t0 = std::time::Instant::now();
-    let root = BoundProblem::new(car, track, settings)?.solve()?;
-    let Some(untightened_s) = root
-        .solution
-        .filter(|_| matches!(root.status, BoundStatus::Solved | BoundStatus::AlmostSolved))
-        .map(|s| s.total_time_s)
-    else {
+    let settings = &root.settings;
+    let Some(untightened_s) = root.solve()?.time_s() else {
         return Ok(None);
     };
     let mut solves = 1;
