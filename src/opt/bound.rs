@@ -96,10 +96,15 @@
 //!   of about 25 m: `τ_j (θ_j(end) − θ_j(start)) = w_j ∫k² dt − Θ_j`, `Θ_j = ∫θ_j dt ≥ 0`, with
 //!   `θ ≥ 0`, `θ₁ + θ₂ ≤ H` at the chunk ends (a counted race never exceeds the heat margin
 //!   `H = margin × k_u²` of [`BoundSettings::breaker_heat_margin`], so nor do its node heats)
-//!   and `Θ₁ + Θ₂ ≤ H t` over the chunk. The first attack starts from the initial heat; each
+//!   and `Θ₁ + Θ₂ ≤ H t` over the chunk. Inside a chunk each node's heat is at most
+//!   `M_j = θ_j(start) + w_j ∫k² dt/τ_j` (its heating alone) and at most `H`, so
+//!   `Θ_j ≤ t min(M_j, H) ≤ H t − t_lo (H − M_j)` (McCormick, with `t ≥ t_lo` the chunk's time
+//!   at the speed ceiling): without it a chunk could claim to cool at the rate of a full breaker
+//!   while its heat is low (kv40 lap, 10 m grid: 398.6 → 405.2 s). The first attack starts from
+//!   the initial heat; each
 //!   later one from the previous attack's end heat cooled over the rest
 //!   (`θ_j e^{−rest/τ_j}`, exact with no current; an infinite rest, the default, starts every
-//!   attack cold). Only the heat limit at chunk ends and the sign of `∫θ dt` are relaxed.
+//!   attack cold). Only the heat limit at chunk ends and the bounds on `∫θ dt` are relaxed.
 //! - **R7 speed ceiling.** The driver brakes only above the cornering envelope, and a simulated
 //!   car can exceed it (the brakes respond in `τ` and are capped, and the driver may still be
 //!   pushing). The envelope therefore enters only through the ceiling `V(s)`: the fastest any
@@ -120,15 +125,22 @@
 //!   each attack starts from the same start condition; the breaker's heat runs through them with
 //!   the rests (R6).
 //!
-//! **The cut-off voltage as a function of the charge drawn** is not in the program itself.
-//! Every step has `I ≤ g(Q) = (V_oc − V_cut)/R` at the charge `Q` drawn before it, and `g` falls
-//! from 11 A to 1 A over the kv40 pack. Per segment this is `q ≤ t ĝ(Q)`, bilinear in the segment
-//! time and the cumulative charge; without an upper bound on `t` its convex hull is the McCormick
-//! envelope at the shortest segment time, which is nearly the constant cap. Two valid convex
-//! forms were measured and do not bind on kv40: a budget on the charge drawn above each of 8
-//! current levels, and the least time to draw the cumulative charge at the largest rate. The
-//! program takes it in through the a-priori SOC per segment (R5) and through floors and ceilings
-//! on the cumulative charge at the checkpoints ([`ChargeBox`]): [`tighten`] puts in the floors
+//! **The cut-off voltage as a function of the charge drawn.** Every step has
+//! `I ≤ g(Q) = (V_oc − V_cut)/R` at the charge `Q` drawn before it, and `g` falls from 11 A to
+//! 1 A over the kv40 pack. Per segment this is `q ≤ t g(Q_c)` with `Q_c` the cumulative charge
+//! at the start of the segment's SOC chunk (`g` made non-increasing), bilinear in the segment
+//! time and the cumulative charge. The program holds, for four tangents `α − β Q ≥ g(Q)` of
+//! `g`'s concave envelope over the chunk's a-priori range `[Q_lo, Q_hi]`
+//! ([`RelaxedCar::cutoff_lines`]), its McCormick envelope at the segment's shortest time
+//! `t_lo` (at the speed ceiling): `q ≤ (α − β Q_lo) t − β t_lo (Q_c − Q_lo)`. So a race that has
+//! drawn more than the a-priori charge pays for it in current, in proportion to `t_lo/t`
+//! (on kv40's race at 9.2 A, 20 m grid: 1266.3 → 1282.8 s with the breaker rows of R6; two
+//! lines give 1282.2 s, six 1283.1 s but a less accurate solve at 5 A). Two other valid
+//! convex forms were measured and do not bind on kv40: a budget on the charge drawn above each of
+//! 8 current levels, and the least time to draw the cumulative charge at the largest rate. The
+//! program also takes it in through the a-priori SOC per segment (R5) and through floors and
+//! ceilings on the cumulative charge at the checkpoints ([`ChargeBox`]): [`tighten`] puts in the
+//! floors
 //! that every race within a time cap must clear (on kv40's race, 20 m grid: 1271.8 s → 1308.4 s
 //! after 106 solves), and [`partition`] splits the races on floors and ceilings and takes the
 //! least bound over the pieces (before the per-gear losses: 1225.5 s → 1252.8 s after 39
@@ -224,6 +236,9 @@ pub struct BoundSettings {
     pub soc_checkpoint_m: f64,
     /// Time after which the simulator ends a lap unfinished, s (infinite: none).
     pub lap_time_limit_s: f64,
+    /// Tangent lines of the cut-off current as a function of the charge drawn, per segment (R5;
+    /// 0: none; default 4).
+    pub cutoff_lines: usize,
     /// Solver iteration limit.
     pub max_iterations: u32,
     /// Solver time limit, s.
@@ -249,6 +264,7 @@ impl BoundSettings {
             sim_dt_s: 0.05,
             soc_checkpoint_m: 250.0,
             lap_time_limit_s: f64::INFINITY,
+            cutoff_lines: 4,
             max_iterations: 200,
             solver_time_limit_s: f64::INFINITY,
         }

@@ -369,6 +369,87 @@ impl RelaxedCar {
             })
             .collect()
     }
+
+    /// Lines `(α, β)`, A and A/C, with `α − β Q ≥ g(Q)` for every charge `Q` between `from_c`
+    /// and `to_c` (clamped to the allowance), where `g(Q) = (V̂_oc − V_cut)/R` is the most
+    /// current the battery gives above the cut-off voltage after drawing `Q` (R5): tangents of
+    /// the concave envelope of `g`'s non-increasing upper envelope over that range, the first at
+    /// `from_c`, `count` in all. `g` is a ratio of affine functions between the breakpoints of
+    /// the OCV envelope and of the resistance, so it is monotone between the samples (the
+    /// breakpoints among them) and each line is raised by its slope × the sample spacing; `lag_c`
+    /// raises it by its slope × that charge more (the kernel checks the cut-off at a step's start,
+    /// up to one step's charge before the segment's). Only falling lines are returned.
+    pub fn cutoff_lines(
+        &self,
+        from_c: f64,
+        to_c: f64,
+        count: usize,
+        lag_c: f64,
+    ) -> Vec<(f64, f64)> {
+        let lo = from_c.max(0.0);
+        let hi = to_c.min(self.charge_available_c);
+        if hi.is_nan() || hi <= lo || count == 0 || self.cutoff_voltage_v <= 0.0 {
+            return Vec::new();
+        }
+        let soc_at = |q: f64| self.initial_soc - q / self.capacity_c;
+        let q_at = |soc: f64| (self.initial_soc - soc) * self.capacity_c;
+        const SAMPLES: usize = 400;
+        let spacing = (hi - lo) / SAMPLES as f64;
+        let mut qs: Vec<f64> = (0..=SAMPLES).map(|k| lo + k as f64 * spacing).collect();
+        qs.extend(
+            self.ocv_envelope
+                .iter()
+                .chain(&self.resistance_nodes)
+                .map(|p| q_at(p.0))
+                .filter(|&q| q > lo && q < hi),
+        );
+        qs.sort_by(f64::total_cmp);
+        let g = |q: f64| {
+            let soc = soc_at(q);
+            effective_cap(
+                f64::INFINITY,
+                self.ocv_hat_v(soc),
+                interpolate(&self.resistance_nodes, soc),
+                self.cutoff_voltage_v,
+            )
+        };
+        // Upper envelope from the high-charge end (non-increasing in Q), then its concave hull.
+        let mut pts: Vec<(f64, f64)> = qs.iter().map(|&q| (q, g(q))).collect();
+        for k in (0..pts.len() - 1).rev() {
+            pts[k].1 = pts[k].1.max(pts[k + 1].1);
+        }
+        let mut hull: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
+        for p in pts {
+            while hull.len() >= 2 {
+                let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+                // Drop b when it lies on or below the chord from a to p.
+                if (b.1 - a.1) * (p.0 - a.0) <= (p.1 - a.1) * (b.0 - a.0) {
+                    hull.pop();
+                } else {
+                    break;
+                }
+            }
+            hull.push(p);
+        }
+        let mut lines: Vec<(f64, f64)> = Vec::with_capacity(count);
+        for k in 0..count {
+            let q = lo + k as f64 / count as f64 * (hi - lo);
+            let e = hull
+                .windows(2)
+                .position(|w| w[1].0 > q)
+                .unwrap_or(hull.len().saturating_sub(2));
+            if e + 1 >= hull.len() {
+                break;
+            }
+            let (a, b) = (hull[e], hull[e + 1]);
+            let beta = ((a.1 - b.1) / (b.0 - a.0)).max(0.0);
+            let alpha = a.1 + beta * a.0 + beta * (spacing + lag_c);
+            if beta > 0.0 && lines.last() != Some(&(alpha, beta)) {
+                lines.push((alpha, beta));
+            }
+        }
+        lines
+    }
 }
 
 /// One gear of the hub as the bound sees it (R4).
@@ -582,5 +663,47 @@ mod tests {
             }
         }
         assert!((rc.ocv_integral_j(rc.charge_available_c) - rc.energy_available_j).abs() < 1e-6);
+    }
+
+    #[test]
+    fn cutoff_lines_lie_above_the_current_the_pack_gives_at_the_cut_off_and_touch_it_at_the_start()
+    {
+        let (sc, _) = kv40();
+        let bat = &sc.car.battery;
+        // The race's reserve, so that the allowance ends where the cut-off current is small.
+        let mut s = BoundSettings::from_scenario(&sc);
+        s.reserve_soc = 0.05;
+        let rc = RelaxedCar::new(&sc.car, &s).unwrap();
+        let true_cap = |q: f64| {
+            let p = bat.pack_at(rc.initial_soc - q / rc.capacity_c);
+            (p.ocv_v - bat.cutoff_voltage_v) / p.resistance_ohm
+        };
+        for from in [0.0, 1500.0, 3500.0, 5500.0] {
+            let lines = rc.cutoff_lines(from, f64::INFINITY, 4, 0.0);
+            assert!(!lines.is_empty(), "no line from {from} C");
+            for &(alpha, beta) in &lines {
+                assert!(beta > 0.0);
+                for k in 0..=5000 {
+                    let q = from + (rc.charge_available_c - from) * k as f64 / 5000.0;
+                    assert!(
+                        alpha - beta * q >= true_cap(q) - 1e-9,
+                        "line ({alpha}, {beta}) below the cut-off current at {q} C"
+                    );
+                }
+            }
+            // The first line starts at the upper envelope: within 1 % of the largest cut-off
+            // current at or beyond `from`.
+            let envelope = (0..=5000)
+                .map(|k| true_cap(from + (rc.charge_available_c - from) * k as f64 / 5000.0))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let at_from = lines[0].0 - lines[0].1 * from;
+            assert!(
+                at_from <= envelope * 1.01 && at_from >= envelope - 1e-9,
+                "from {from} C: line {at_from} A, envelope {envelope} A"
+            );
+        }
+        // On kv40 the cut-off current falls from about 11 A when full to about 3 A at 10 %.
+        assert!((true_cap(0.0) - 11.2).abs() < 0.1);
+        assert!((true_cap(0.9 * rc.capacity_c) - 3.0).abs() < 0.1);
     }
 }

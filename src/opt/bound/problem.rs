@@ -346,8 +346,16 @@ pub(crate) fn build(
         let before = if cp == 0 { 0.0 } else { floor_c[cp - 1] };
         let q = rc.charge_for_ocv_energy_c(spent).max(before);
         let soc_min = rc.initial_soc - ceiling_c[cp] / rc.capacity_c;
-        rc.battery_between(soc_min, rc.initial_soc - q / rc.capacity_c)
+        (
+            rc.battery_between(soc_min, rc.initial_soc - q / rc.capacity_c),
+            q,
+        )
     };
+    let lag_c = rc.battery_current_cap_a * settings.sim_dt_s;
+    // The a-priori charge drawn by the start of each SOC chunk, C.
+    let chunk_start_charge: Vec<f64> = (0..attacks * chunks)
+        .map(|cp| battery(cp / chunks, (cp % chunks) * per_chunk).1)
+        .collect();
     let mut segment_battery = Vec::with_capacity(attacks * n);
     let mut cp = 0;
     for a in 0..attacks {
@@ -428,7 +436,30 @@ pub(crate) fn build(
                 Affine::var(col(var::T), 1.0).plus(col(var::T_ON), -1.0),
                 Affine::var(col(var::D_OFF), 1.0),
             );
-            let bat = battery(a, i);
+            let (bat, _) = battery(a, i);
+            // The cut-off current falls with the charge drawn: q ≤ t g(Q) with Q the charge
+            // drawn before the segment, at least the cumulative charge Q_c at the start of its
+            // SOC chunk (g is non-increasing). For each line α − β Q ≥ g(Q) over the chunk's
+            // a-priori range, with t Q_c ≥ t_lo Q_c + Q_lo t − t_lo Q_lo (McCormick; t ≥ t_lo at
+            // the ceiling, Q_c ≥ Q_lo a priori): q ≤ (α − β Q_lo) t − β t_lo (Q_c − Q_lo).
+            let cp_seg = a * chunks + i / per_chunk;
+            let q_lo = chunk_start_charge[cp_seg];
+            let t_lo = h / sg.mean_speed2_max.sqrt();
+            let q_hi = ceiling_c[cp_seg].min(rc.charge_available_c);
+            for (alpha_a, beta) in rc.cutoff_lines(q_lo, q_hi, settings.cutoff_lines, lag_c) {
+                if alpha_a - beta * q_hi >= bat.current_a {
+                    continue;
+                }
+                let at_lo = alpha_a - beta * q_lo;
+                let k = beta * t_lo / (i_ref * t_ref);
+                let mut row = Affine::var(col(var::Q), 1.0)
+                    .plus(col(var::T), -at_lo.max(0.0) / i_ref)
+                    .plus_const(-k * q_lo);
+                if cp_seg > 0 {
+                    row = row.plus(l.checkpoint(cp_seg - 1).0, k * l.q_cp_ref);
+                }
+                cb.le(row);
+            }
             segment_battery.push((bat.ocv_v, bat.resistance_ohm));
             // Gears (R4): the segment's work, on-distance, ∫_on v ds and on-time split over the
             // gears, W = Σ W_g, s_on = Σ s_g, D_on = Σ D_g, Σ t_g ≤ t_on, with D_g t_g ≥ s_g²
@@ -560,10 +591,30 @@ pub(crate) fn build(
                     .plus(a2, -tau2 / m_ref)
                     .plus(i2, 1.0);
                 let mut cool = Affine::var(i1, 1.0).plus(i2, 1.0);
-                for i in segs {
+                for i in segs.clone() {
                     fast = fast.plus(l.seg(a, i, var::Z), -share * k2);
                     slow = slow.plus(l.seg(a, i, var::Z), -(1.0 - share) * k2);
                     cool = cool.plus(l.seg(a, i, var::T), -t_ref / m_ref);
+                }
+                // Each node's heat inside the chunk is at most M = θ_start + w ∫k² dt/τ (the
+                // heating alone) and at most H, so ∫θ dt ≤ t min(M, H); with t ≥ t_lo, the chunk's
+                // time at the speed ceiling, t min(M, H) ≤ H t − t_lo (H − M) (McCormick).
+                let t_lo: f64 = segs
+                    .clone()
+                    .map(|i| h / grid.segments[i].mean_speed2_max.sqrt())
+                    .sum();
+                for (theta, integral, w_j, tau_j) in
+                    [(a1, i1, share, tau1), (a2, i2, 1.0 - share, tau2)]
+                {
+                    let mut row = Affine::var(integral, 1.0)
+                        .plus(theta, -t_lo / m_ref)
+                        .plus_const(t_lo / m_ref);
+                    for i in segs.clone() {
+                        row = row
+                            .plus(l.seg(a, i, var::T), -t_ref / m_ref)
+                            .plus(l.seg(a, i, var::Z), -t_lo * w_j * k2 / tau_j);
+                    }
+                    cb.le(row);
                 }
                 cb.eq(fast.scaled(m_ref / tau1));
                 cb.eq(slow.scaled(m_ref / tau2));

@@ -66,6 +66,9 @@ pub(crate) fn least_checkpoint_charge(
     p: &BoundProblem,
     c: usize,
 ) -> Result<Option<f64>, BoundError> {
+    if p.grid.stuck_at_m.is_some() {
+        return Ok(None);
+    }
     let l = &p.program.layout;
     let mut q = vec![0.0; p.program.data.q.len()];
     q[l.checkpoint(c).0] = 1.0;
@@ -94,6 +97,22 @@ pub(crate) fn run(
     energy_budget_j: f64,
     setup_s: f64,
 ) -> BoundResult {
+    // A ceiling that falls to zero after the start leaves no race that finishes: infeasible
+    // without a solve (the solver's own certificate is fragile on such programs).
+    if p.grid.stuck_at_m.is_some() {
+        return BoundResult {
+            status: BoundStatus::Infeasible,
+            solution: None,
+            energy_budget_j,
+            charge_budget_c: p.car.charge_available_c,
+            stuck_at_m: p.grid.stuck_at_m,
+            setup_time_s: setup_s,
+            solve_time_s: 0.0,
+            iterations: 0,
+            variables: p.program.layout.len(),
+            constraints: p.program.data.b.len(),
+        };
+    }
     let t0 = Instant::now();
     solver.solve();
     let wall = t0.elapsed().as_secs_f64();
