@@ -151,6 +151,18 @@ fn wrong_type_is_named_with_its_line() {
 }
 
 #[test]
+fn controller_limiters_out_of_range() {
+    expect_bad_scenario(
+        &kv40().replace("undervoltage_limit_v = 40.2", "undervoltage_limit_v = 39.0"),
+        &["bad.toml", "controller.undervoltage_limit_v", "cutoff_voltage_v", "39"],
+    );
+    expect_bad_scenario(
+        &kv40().replace("breaker_heat_limit = 0.895", "breaker_heat_limit = 1.2"),
+        &["bad.toml", "controller.breaker_heat_limit", "(0, 1]"],
+    );
+}
+
+#[test]
 fn initial_soc_outside_unit_interval() {
     expect_bad_scenario(
         &kv40().replace("initial_soc = 1.0", "initial_soc = 1.5"),

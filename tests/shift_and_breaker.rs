@@ -1,5 +1,6 @@
 //! Gear shifts happen at the thresholds with hysteresis and the minimum interval; the breaker's
-//! heat in the simulator follows its two-node model and trips when the curve says.
+//! heat in the simulator follows its two-node model and trips when the curve says; the
+//! controller's limiters hold the breaker's heat and the terminal voltage.
 
 mod common;
 
@@ -85,6 +86,9 @@ fn replay_heat(sc: &evlap::io::Scenario, tr: &evlap::sim::Trace) -> Vec<f64> {
 #[test]
 fn breaker_heat_follows_its_model_and_trips_on_overload() {
     let mut sc = common::shipped("kv40-race.toml");
+    // The bare breaker: without the controller's limiters.
+    sc.car.controller.breaker_heat_limit = None;
+    sc.car.controller.undervoltage_limit_v = None;
     // A driver who holds 9 A (1.8× the rating) through the whole lap.
     let mut strategy = sc.strategy.clone();
     strategy.battery_current_cap_a = Some(Profile::Constant(9.0));
@@ -149,4 +153,57 @@ fn breaker_heat_follows_its_model_and_trips_on_overload() {
     assert!(run.summary.breaker_trips >= 2);
     assert_ne!(run.summary.status, LapStatus::BreakerTripped);
     assert!(run.summary.lap_time_s > 2.0 * trip_t);
+}
+
+#[test]
+fn the_controllers_limiters_hold_the_breaker_heat_and_the_terminal_voltage() {
+    let mut sc = common::shipped("kv40-race.toml");
+    let mut strategy = sc.strategy.clone();
+    strategy.battery_current_cap_a = Some(Profile::Constant(9.0));
+    strategy.target_speed_mps = Profile::Constant(80.0 / 3.6);
+    let lap = |sc: &evlap::io::Scenario, start: &evlap::sim::LapStart| {
+        run_lap(
+            &sc.car,
+            &sc.track,
+            &sc.kernel(),
+            &sc.car.params,
+            &strategy,
+            start,
+        )
+    };
+    // 9 A (cut back at the shipped 40.2 V) trips the bare breaker; the I²t limiter at 80 % holds
+    // the heat there (it binds) and the lap finishes, its heat still the model's.
+    sc.car.controller.undervoltage_limit_v = Some(40.2);
+    sc.car.controller.breaker_heat_limit = None;
+    assert_eq!(
+        lap(&sc, &sc.start).summary.status,
+        LapStatus::BreakerTripped
+    );
+    sc.car.controller.breaker_heat_limit = Some(0.8);
+    let run = lap(&sc, &sc.start);
+    assert_eq!(run.summary.status, LapStatus::Finished);
+    assert_eq!(run.summary.breaker_trips, 0);
+    let h = run.summary.max_breaker_heat;
+    assert!(h <= 0.8 + 1e-12 && h > 0.8 - 1e-9, "max heat {h}");
+    let replay = replay_heat(&sc, &run.trace);
+    for (i, (h, r)) in run.trace.breaker_heat.iter().zip(&replay).enumerate() {
+        assert!((h - r).abs() < 1e-9, "row {i}");
+    }
+
+    // From 45 % charge the pack gives about 7.3 A above the 40 V cut-off: 9 A ends the lap at
+    // once; the cutback at 40.5 V holds the terminal voltage there and the lap finishes.
+    let low = evlap::sim::LapStart {
+        soc: 0.45,
+        ..sc.start
+    };
+    sc.car.controller.breaker_heat_limit = Some(0.9);
+    sc.car.controller.undervoltage_limit_v = None;
+    let run = lap(&sc, &low);
+    assert_eq!(run.summary.status, LapStatus::BatteryCutoff);
+    sc.car.controller.undervoltage_limit_v = Some(40.5);
+    let run = lap(&sc, &low);
+    assert_eq!(run.summary.status, LapStatus::Finished);
+    let v = run.summary.min_battery_voltage_v;
+    assert!((40.5 - 1e-9..40.5 + 1e-6).contains(&v), "min voltage {v}");
+    assert!(run.summary.max_breaker_heat <= 0.9 + 1e-12);
 }

@@ -242,6 +242,14 @@ pub struct ControllerSpec {
     /// `power_balance` (default) or `equals_demand` (paper A).
     #[serde(default = "default_current_model")]
     pub battery_current_model: BatteryCurrentModel,
+    /// Low-voltage cutback: the controller holds the battery current so that the terminal
+    /// voltage stays at or above this, V (at least `battery.cutoff_voltage_v`; default: none).
+    #[serde(default)]
+    pub undervoltage_limit_v: Option<f64>,
+    /// I²t limiter: the controller holds the battery current so that the breaker's modelled
+    /// heat stays at or below this fraction of its trip heat, in (0, 1] (default: none).
+    #[serde(default)]
+    pub breaker_heat_limit: Option<f64>,
 }
 
 fn default_current_model() -> BatteryCurrentModel {
@@ -718,6 +726,23 @@ fn build(path: &Path, dir: &Path, text: String, f: ScenarioFile) -> Result<Scena
             ctl.battery_current_limit_a.unwrap_or(default_limit),
         )?,
         model: ctl.battery_current_model,
+        undervoltage_limit_v: match ctl.undervoltage_limit_v {
+            None => None,
+            Some(v) if v.is_finite() && v >= battery.cutoff_voltage_v => Some(v),
+            Some(v) => {
+                return Err(c.err(
+                    "controller.undervoltage_limit_v",
+                    format!(
+                        "must be at least battery.cutoff_voltage_v ({} V), got {v}",
+                        battery.cutoff_voltage_v
+                    ),
+                ));
+            }
+        },
+        breaker_heat_limit: ctl
+            .breaker_heat_limit
+            .map(|h| c.efficiency("controller.breaker_heat_limit", h))
+            .transpose()?,
     };
 
     // Track.

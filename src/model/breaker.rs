@@ -105,6 +105,18 @@ impl Breaker {
         (st.fast + st.slow) * d.inv_trip
     }
 
+    /// Largest current, A, that held for one step with decay factors `d` leaves the heat at or
+    /// below `fraction` of the trip threshold (0 when even no current leaves it above).
+    #[inline]
+    pub fn current_for_heat_a(&self, st: &BreakerState, fraction: f64, d: &BreakerDecay) -> f64 {
+        let room = fraction / d.inv_trip - st.fast * d.fast - st.slow * d.slow;
+        let per_k2 = self.fast_share * d.fast_gain + d.slow_share * d.slow_gain;
+        if room <= 0.0 || per_k2 <= 0.0 {
+            return if room <= 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        (room / per_k2).sqrt() / d.inv_rated
+    }
+
     /// Heat as a fraction of the trip threshold.
     #[inline]
     pub fn heat_fraction(&self, st: &BreakerState) -> f64 {
@@ -153,6 +165,26 @@ mod tests {
             on_trip: TripAction::End,
             reset_heat_fraction: 0.7,
         }
+    }
+
+    #[test]
+    fn the_current_for_a_heat_leaves_exactly_that_heat_after_one_step() {
+        let b = representative();
+        let d = b.decay(0.05);
+        for (fast, slow) in [(0.0, 0.0), (0.5, 0.2), (0.9, 0.2)] {
+            let st = BreakerState { fast, slow };
+            let i = b.current_for_heat_a(&st, 0.8, &d);
+            let mut hot = st;
+            assert!((b.heat(&mut hot, i, &d) - 0.8).abs() < 1e-12);
+            let mut hotter = st;
+            assert!(b.heat(&mut hotter, i * 1.001, &d) > 0.8);
+        }
+        // Already above the limit even with no current: none.
+        let st = BreakerState {
+            fast: 1.2,
+            slow: 0.3,
+        };
+        assert_eq!(b.current_for_heat_a(&st, 0.8, &d), 0.0);
     }
 
     #[test]

@@ -35,6 +35,12 @@ pub struct Controller {
     pub battery_current_limit_a: f64,
     /// Power-balance or paper mode.
     pub model: BatteryCurrentModel,
+    /// Low-voltage cutback: the controller holds the battery current so that the terminal
+    /// voltage stays at or above this, V (`None`: no cutback).
+    pub undervoltage_limit_v: Option<f64>,
+    /// I²t limiter: the controller holds the battery current so that the breaker's modelled heat
+    /// stays at or below this fraction of its trip heat (`None`: no limiter).
+    pub breaker_heat_limit: Option<f64>,
 }
 
 /// What the controller delivers in one step.
@@ -53,6 +59,19 @@ pub struct Electrical {
 }
 
 impl Controller {
+    /// The battery current the low-voltage cutback allows at pack state `pack`, A (infinite
+    /// without a cutback).
+    #[inline]
+    pub fn undervoltage_cap_a(&self, pack: &PackState) -> f64 {
+        match self.undervoltage_limit_v {
+            Some(v) if pack.resistance_ohm > 0.0 => {
+                max((pack.ocv_v - v) / pack.resistance_ohm, 0.0)
+            }
+            Some(v) if pack.ocv_v < v => 0.0,
+            _ => f64::INFINITY,
+        }
+    }
+
     /// Delivers current for a demand `demand_a` at motor speed `omega_rad_s`, with the battery
     /// current capped at `battery_cap_a` (already the smaller of this controller's limit and any
     /// strategy cap). `pack` is the pack's state at the current SOC.
@@ -153,6 +172,8 @@ mod tests {
             efficiency: 0.95,
             battery_current_limit_a: 5.0,
             model: BatteryCurrentModel::PowerBalance,
+            undervoltage_limit_v: None,
+            breaker_heat_limit: None,
         }
     }
 
@@ -160,6 +181,17 @@ mod tests {
         ocv_v: 51.3,
         resistance_ohm: 1.5,
     };
+
+    #[test]
+    fn the_cutback_current_leaves_the_terminal_voltage_at_its_limit() {
+        let mut c = ctrl();
+        assert_eq!(c.undervoltage_cap_a(&PACK), f64::INFINITY);
+        c.undervoltage_limit_v = Some(42.0);
+        let i = c.undervoltage_cap_a(&PACK);
+        assert!((PACK.terminal_voltage_v(i) - 42.0).abs() < 1e-12);
+        c.undervoltage_limit_v = Some(60.0);
+        assert_eq!(c.undervoltage_cap_a(&PACK), 0.0);
+    }
 
     #[test]
     fn power_balance_holds() {

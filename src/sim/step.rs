@@ -436,7 +436,17 @@ pub fn step<L: LapStrategy>(
     let drive = !st.breaker_open && st.time_s >= st.shift_until_s;
     let (cap, segment) = strategy.battery_current_cap_from(st.hints.cap as usize, s);
     st.hints.cap = segment as u32;
-    let cap = cap.unwrap_or(car.controller.battery_current_limit_a);
+    // The controller's limiters: low-voltage cutback and the breaker's I²t.
+    let mut cap = min(
+        cap.unwrap_or(car.controller.battery_current_limit_a),
+        car.controller.undervoltage_cap_a(&pack),
+    );
+    if let Some(limit) = car.controller.breaker_heat_limit {
+        cap = min(
+            cap,
+            car.breaker.current_for_heat_a(&st.breaker, limit, &k.decay) / k.inv_strings,
+        );
+    }
     let elec = if drive {
         car.controller
             .deliver(&car.motor, &pack, demand, omega, cap)

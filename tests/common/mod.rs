@@ -110,6 +110,8 @@ pub fn constant_force_car(torque_nm: f64, params: VehicleParams) -> Car {
             efficiency: 1.0,
             battery_current_limit_a: 1e3,
             model: BatteryCurrentModel::PowerBalance,
+            undervoltage_limit_v: None,
+            breaker_heat_limit: None,
         },
         battery: evlap::model::battery::Battery {
             cell_ocv_v: flat(1.2),
