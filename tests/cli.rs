@@ -154,7 +154,12 @@ fn wrong_type_is_named_with_its_line() {
 fn controller_limiters_out_of_range() {
     expect_bad_scenario(
         &kv40().replace("undervoltage_limit_v = 40.2", "undervoltage_limit_v = 39.0"),
-        &["bad.toml", "controller.undervoltage_limit_v", "cutoff_voltage_v", "39"],
+        &[
+            "bad.toml",
+            "controller.undervoltage_limit_v",
+            "cutoff_voltage_v",
+            "39",
+        ],
     );
     expect_bad_scenario(
         &kv40().replace("breaker_heat_limit = 0.895", "breaker_heat_limit = 1.2"),

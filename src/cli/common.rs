@@ -157,6 +157,12 @@ pub const GLOBAL_SHIFT: ShiftSpace = ShiftSpace::Global {
     down_ratio: (0.3, 0.8),
 };
 
+/// Thresholds per gear in the same ranges as [`GLOBAL_SHIFT`].
+pub const PER_GEAR_SHIFT: ShiftSpace = ShiftSpace::PerGear {
+    up_rpm: (1800.0, 4000.0),
+    down_ratio: (0.3, 0.8),
+};
+
 /// What `summary.json` of a race holds (optimise adds its search figures).
 #[derive(Debug, serde::Serialize)]
 pub struct RaceSummary<'a> {

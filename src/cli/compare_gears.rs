@@ -73,10 +73,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (
             "per_gear",
             "thresholds per gear".into(),
-            ShiftSpace::PerGear {
-                up_rpm: up,
-                down_ratio: ratio,
-            },
+            common::PER_GEAR_SHIFT,
         ),
         (
             "per_section",

@@ -83,6 +83,11 @@ pub struct Args {
     /// Current-cap knots along the lap (0: no cap profile, the controller's limit).
     #[arg(long, default_value_t = 12)]
     cap_knots: usize,
+    /// Shift thresholds to search: a pair per gear (default; on kv40's default race 1441.2 s
+    /// against 1455.8 s for one pair), or one up/down pair for all gears, searched on a grid
+    /// first.
+    #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
+    shifts: Shifts,
     /// Solves that tighten the lower bound with the charge fast races must draw (below 10: the
     /// plain bound). Default: 12, or one per 5 s of --time (at most 400).
     #[arg(long)]
@@ -112,6 +117,20 @@ struct RunSettings {
     cap_knots: usize,
     #[serde(default)]
     bound_solves: usize,
+    #[serde(default)]
+    shifts: Shifts,
+}
+
+/// Which shift thresholds a run searches (a `run.json` without the field is from before the
+/// choice, when runs searched global thresholds).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+enum Shifts {
+    /// One up/down pair for every gear.
+    #[default]
+    Global,
+    /// An up/down pair per gear.
+    PerGear,
 }
 
 /// Tightening solves of the bound without --time or --bound-solves.
@@ -189,6 +208,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 population: a.population,
                 target_knots: a.target_knots,
                 cap_knots: a.cap_knots,
+                shifts: a.shifts,
                 bound_solves: a.bound_solves.unwrap_or_else(|| {
                     a.time.map_or(DEFAULT_BOUND_SOLVES, |d| {
                         ((d.as_secs_f64() / 5.0) as usize).clamp(DEFAULT_BOUND_SOLVES, 400)
@@ -222,7 +242,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         rules.attacks,
         settings.target_knots,
         settings.cap_knots,
-        common::GLOBAL_SHIFT,
+        match settings.shifts {
+            Shifts::Global => common::GLOBAL_SHIFT,
+            Shifts::PerGear => common::PER_GEAR_SHIFT,
+        },
     );
     if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         eprintln!("computing the lower bound …");
