@@ -140,9 +140,8 @@
 //! 8 current levels, and the least time to draw the cumulative charge at the largest rate. The
 //! program also takes it in through the a-priori SOC per segment (R5) and through floors and
 //! ceilings on the cumulative charge at the checkpoints ([`ChargeBox`]): [`tighten`] puts in the
-//! floors
-//! that every race within a time cap must clear (on kv40's race, 20 m grid: 1271.8 s → 1308.4 s
-//! after 106 solves), and [`partition`] splits the races on floors and ceilings and takes the
+//! floors that every race within a time cap must clear (on kv40's race: 1328.2 s on the 20 m
+//! grid after 106 solves), and [`partition`] splits the races on floors and ceilings and takes the
 //! least bound over the pieces (before the per-gear losses: 1225.5 s → 1252.8 s after 39
 //! solves).
 //!
