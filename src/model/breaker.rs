@@ -109,10 +109,28 @@ impl Breaker {
     /// below `fraction` of the trip threshold (0 when even no current leaves it above).
     #[inline]
     pub fn current_for_heat_a(&self, st: &BreakerState, fraction: f64, d: &BreakerDecay) -> f64 {
+        self.cap_for_heat_a(st, fraction, d, f64::INFINITY)
+    }
+
+    /// `current_a`, or less if held for one step with decay factors `d` it would take the heat
+    /// above `fraction` of the trip threshold: the smaller of `current_a` and
+    /// [`Breaker::current_for_heat_a`], with the square root taken only when the limit binds.
+    #[inline]
+    pub fn cap_for_heat_a(
+        &self,
+        st: &BreakerState,
+        fraction: f64,
+        d: &BreakerDecay,
+        current_a: f64,
+    ) -> f64 {
         let room = fraction / d.inv_trip - st.fast * d.fast - st.slow * d.slow;
+        if room <= 0.0 {
+            return 0.0;
+        }
         let per_k2 = self.fast_share * d.fast_gain + d.slow_share * d.slow_gain;
-        if room <= 0.0 || per_k2 <= 0.0 {
-            return if room <= 0.0 { 0.0 } else { f64::INFINITY };
+        let k = current_a * d.inv_rated;
+        if k * k * per_k2 <= room {
+            return current_a;
         }
         (room / per_k2).sqrt() / d.inv_rated
     }

@@ -63,12 +63,21 @@ impl Controller {
     /// without a cutback).
     #[inline]
     pub fn undervoltage_cap_a(&self, pack: &PackState) -> f64 {
+        self.cap_for_voltage_a(pack, f64::INFINITY)
+    }
+
+    /// `current_a`, or less if it would take the terminal voltage below the cutback: the smaller
+    /// of `current_a` and [`Controller::undervoltage_cap_a`], dividing only when the cutback
+    /// binds.
+    #[inline]
+    pub fn cap_for_voltage_a(&self, pack: &PackState, current_a: f64) -> f64 {
         match self.undervoltage_limit_v {
+            Some(v) if pack.ocv_v - current_a * pack.resistance_ohm >= v => current_a,
             Some(v) if pack.resistance_ohm > 0.0 => {
                 max((pack.ocv_v - v) / pack.resistance_ohm, 0.0)
             }
             Some(v) if pack.ocv_v < v => 0.0,
-            _ => f64::INFINITY,
+            _ => current_a,
         }
     }
 

@@ -437,15 +437,14 @@ pub fn step<L: LapStrategy>(
     let (cap, segment) = strategy.battery_current_cap_from(st.hints.cap as usize, s);
     st.hints.cap = segment as u32;
     // The controller's limiters: low-voltage cutback and the breaker's I²t.
-    let mut cap = min(
-        cap.unwrap_or(car.controller.battery_current_limit_a),
-        car.controller.undervoltage_cap_a(&pack),
-    );
+    let mut cap = car
+        .controller
+        .cap_for_voltage_a(&pack, cap.unwrap_or(car.controller.battery_current_limit_a));
     if let Some(limit) = car.controller.breaker_heat_limit {
-        cap = min(
-            cap,
-            car.breaker.current_for_heat_a(&st.breaker, limit, &k.decay) / k.inv_strings,
-        );
+        cap = car
+            .breaker
+            .cap_for_heat_a(&st.breaker, limit, &k.decay, cap * k.inv_strings)
+            / k.inv_strings;
     }
     let elec = if drive {
         car.controller
