@@ -352,9 +352,15 @@ pub(crate) fn build(
         )
     };
     let lag_c = rc.battery_current_cap_a * settings.sim_dt_s;
-    // The a-priori charge drawn by the start of each SOC chunk, C.
-    let chunk_start_charge: Vec<f64> = (0..attacks * chunks)
-        .map(|cp| battery(cp / chunks, (cp % chunks) * per_chunk).1)
+    // Per SOC chunk: the a-priori charge drawn by its start and the most it can have drawn, C,
+    // and the cut-off lines over that range (R5), shared by the chunk's segments.
+    let chunk_cutoff: Vec<_> = (0..attacks * chunks)
+        .map(|cp| {
+            let q_lo = battery(cp / chunks, (cp % chunks) * per_chunk).1;
+            let q_hi = ceiling_c[cp].min(rc.charge_available_c);
+            let lines = rc.cutoff_lines(q_lo, q_hi, settings.cutoff_lines, lag_c);
+            (q_lo, q_hi, lines)
+        })
         .collect();
     let mut segment_battery = Vec::with_capacity(attacks * n);
     let mut cp = 0;
@@ -443,10 +449,10 @@ pub(crate) fn build(
             // a-priori range, with t Q_c ≥ t_lo Q_c + Q_lo t − t_lo Q_lo (McCormick; t ≥ t_lo at
             // the ceiling, Q_c ≥ Q_lo a priori): q ≤ (α − β Q_lo) t − β t_lo (Q_c − Q_lo).
             let cp_seg = a * chunks + i / per_chunk;
-            let q_lo = chunk_start_charge[cp_seg];
+            let (q_lo, q_hi, lines) = &chunk_cutoff[cp_seg];
+            let (q_lo, q_hi) = (*q_lo, *q_hi);
             let t_lo = h / sg.mean_speed2_max.sqrt();
-            let q_hi = ceiling_c[cp_seg].min(rc.charge_available_c);
-            for (alpha_a, beta) in rc.cutoff_lines(q_lo, q_hi, settings.cutoff_lines, lag_c) {
+            for &(alpha_a, beta) in lines {
                 if alpha_a - beta * q_hi >= bat.current_a {
                     continue;
                 }
