@@ -105,16 +105,10 @@ impl Breaker {
         (st.fast + st.slow) * d.inv_trip
     }
 
-    /// Largest current, A, that held for one step with decay factors `d` leaves the heat at or
-    /// below `fraction` of the trip threshold (0 when even no current leaves it above).
-    #[inline]
-    pub fn current_for_heat_a(&self, st: &BreakerState, fraction: f64, d: &BreakerDecay) -> f64 {
-        self.cap_for_heat_a(st, fraction, d, f64::INFINITY)
-    }
-
     /// `current_a`, or less if held for one step with decay factors `d` it would take the heat
-    /// above `fraction` of the trip threshold: the smaller of `current_a` and
-    /// [`Breaker::current_for_heat_a`], with the square root taken only when the limit binds.
+    /// above `fraction` of the trip threshold: the smaller of `current_a` and the largest current
+    /// that leaves the heat at that fraction (0 when even no current leaves it below), with the
+    /// square root taken only when the limit binds. `f64::INFINITY` gives that largest current.
     #[inline]
     pub fn cap_for_heat_a(
         &self,
@@ -191,7 +185,7 @@ mod tests {
         let d = b.decay(0.05);
         for (fast, slow) in [(0.0, 0.0), (0.5, 0.2), (0.9, 0.2)] {
             let st = BreakerState { fast, slow };
-            let i = b.current_for_heat_a(&st, 0.8, &d);
+            let i = b.cap_for_heat_a(&st, 0.8, &d, f64::INFINITY);
             let mut hot = st;
             assert!((b.heat(&mut hot, i, &d) - 0.8).abs() < 1e-12);
             let mut hotter = st;
@@ -202,7 +196,7 @@ mod tests {
             fast: 1.2,
             slow: 0.3,
         };
-        assert_eq!(b.current_for_heat_a(&st, 0.8, &d), 0.0);
+        assert_eq!(b.cap_for_heat_a(&st, 0.8, &d, f64::INFINITY), 0.0);
     }
 
     #[test]

@@ -59,16 +59,10 @@ pub struct Electrical {
 }
 
 impl Controller {
-    /// The battery current the low-voltage cutback allows at pack state `pack`, A (infinite
-    /// without a cutback).
-    #[inline]
-    pub fn undervoltage_cap_a(&self, pack: &PackState) -> f64 {
-        self.cap_for_voltage_a(pack, f64::INFINITY)
-    }
-
-    /// `current_a`, or less if it would take the terminal voltage below the cutback: the smaller
-    /// of `current_a` and [`Controller::undervoltage_cap_a`], dividing only when the cutback
-    /// binds.
+    /// `current_a`, or less if it would take the terminal voltage at pack state `pack` below the
+    /// cutback: the smaller of `current_a` and the battery current the cutback allows, dividing
+    /// only when the cutback binds. `f64::INFINITY` gives that current (infinite without a
+    /// cutback).
     #[inline]
     pub fn cap_for_voltage_a(&self, pack: &PackState, current_a: f64) -> f64 {
         match self.undervoltage_limit_v {
@@ -194,12 +188,12 @@ mod tests {
     #[test]
     fn the_cutback_current_leaves_the_terminal_voltage_at_its_limit() {
         let mut c = ctrl();
-        assert_eq!(c.undervoltage_cap_a(&PACK), f64::INFINITY);
+        assert_eq!(c.cap_for_voltage_a(&PACK, f64::INFINITY), f64::INFINITY);
         c.undervoltage_limit_v = Some(42.0);
-        let i = c.undervoltage_cap_a(&PACK);
+        let i = c.cap_for_voltage_a(&PACK, f64::INFINITY);
         assert!((PACK.terminal_voltage_v(i) - 42.0).abs() < 1e-12);
         c.undervoltage_limit_v = Some(60.0);
-        assert_eq!(c.undervoltage_cap_a(&PACK), 0.0);
+        assert_eq!(c.cap_for_voltage_a(&PACK, f64::INFINITY), 0.0);
     }
 
     #[test]
