@@ -637,6 +637,22 @@ fn bound_command_prints_and_writes_only_with_out() {
             .unwrap();
     assert_eq!(written, v);
 
+    // --rules: the scenario's race rules and the search's largest cap, as `evlap optimise` uses
+    // them; at the same cap the rules only tighten the bound (reserve, heat margin, the rest).
+    let time = |v: &serde_json::Value| v["result"]["solution"]["total_time_s"].as_f64().unwrap();
+    let rules: serde_json::Value = serde_json::from_str(&run(&["--json", "--rules"])).unwrap();
+    let st = &rules["settings"];
+    assert_eq!(st["attacks"], 3);
+    assert_eq!(st["reserve_soc"], 0.05);
+    assert_eq!(st["breaker_heat_margin"], 0.9);
+    assert_eq!(st["rest_s"], 600.0);
+    assert!((st["battery_current_cap_a"].as_f64().unwrap() - 8.0 * 1.15).abs() < 1e-9);
+    let at5: serde_json::Value =
+        serde_json::from_str(&run(&["--json", "--rules", "--cap-a", "5"])).unwrap();
+    assert!(time(&at5) > time(&v), "{} {}", time(&at5), time(&v));
+    assert!(time(&at5) > time(&rules));
+    assert!(run(&["--rules"]).contains("cooling 600 s between attacks"));
+
     for args in [["--attacks", "2"], ["--grid-m", "0"]] {
         let bad = std::process::Command::new(env!("CARGO_BIN_EXE_evlap"))
             .arg("bound")

@@ -17,9 +17,9 @@ use serde::Serialize;
 pub struct Args {
     /// Scenario file (TOML), e.g. scenarios/kv40-race.toml.
     scenario: PathBuf,
-    /// Attacks: 1 (a lap) or 3 (the race).
-    #[arg(long, default_value_t = 1)]
-    attacks: usize,
+    /// Attacks: 1 (a lap) or 3 (the race). Default 1, or the scenario's race with --rules.
+    #[arg(long)]
+    attacks: Option<usize>,
     /// Grid step, m.
     #[arg(long, default_value_t = 5.0)]
     grid_m: f64,
@@ -27,13 +27,20 @@ pub struct Args {
     /// and the reserve SOC).
     #[arg(long)]
     budget_wh: Option<f64>,
-    /// SOC the race must end above (default 0).
-    #[arg(long, default_value_t = 0.0)]
-    reserve_soc: f64,
-    /// Battery-current cap, A (default: the controller's battery-current limit). Must be at
-    /// least the largest cap of any strategy the bound is compared with.
+    /// SOC the race must end above (default 0, or the race rules' reserve with --rules).
+    #[arg(long)]
+    reserve_soc: Option<f64>,
+    /// Battery-current cap, A (default: the controller's battery-current limit, or with --rules
+    /// the largest cap `evlap optimise` searches). Must be at least the largest cap of any
+    /// strategy the bound is compared with.
     #[arg(long)]
     cap_a: Option<f64>,
+    /// The bound `evlap optimise` reports as its plain bound (on --grid-m 10): the scenario's
+    /// race rules (`[race]`: attacks, start, rest between attacks, reserve SOC, breaker heat
+    /// margin) and the largest battery-current cap of optimise's default search. Without it the
+    /// bound assumes every attack starts with a cold breaker and allows heat up to the trip.
+    #[arg(long)]
+    rules: bool,
     /// Ignore the track's cornering envelope.
     #[arg(long)]
     no_cornering: bool,
@@ -73,16 +80,36 @@ fn bad(flag: &str, msg: String) -> anyhow::Error {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let sc = Scenario::load(&a.scenario)?;
-    if a.attacks != 1 && a.attacks != 3 {
-        return Err(bad(
-            "--attacks",
-            format!("must be 1 or 3, got {}", a.attacks),
-        ));
+    let attacks = a
+        .attacks
+        .unwrap_or(if a.rules { sc.race.attacks } else { 1 });
+    if attacks != 1 && attacks != 3 {
+        return Err(bad("--attacks", format!("must be 1 or 3, got {attacks}")));
     }
-    let mut s = BoundSettings::from_scenario(&sc);
-    s.attacks = a.attacks;
+    let mut s = if a.rules {
+        let rules = if attacks == 1 {
+            sc.lap_rules()
+        } else {
+            evlap::sim::race::RaceRules { attacks, ..sc.race }
+        };
+        let space = super::common::default_space(
+            &sc,
+            rules.attacks,
+            super::common::DEFAULT_TARGET_KNOTS,
+            super::common::DEFAULT_CAP_KNOTS,
+            super::common::PER_GEAR_SHIFT,
+        );
+        super::common::race_bound_settings(&sc, &rules, &space)
+    } else {
+        let mut s = BoundSettings::from_scenario(&sc);
+        s.attacks = attacks;
+        s.reserve_soc = 0.0;
+        s
+    };
     s.grid_step_m = a.grid_m;
-    s.reserve_soc = a.reserve_soc;
+    if let Some(r) = a.reserve_soc {
+        s.reserve_soc = r;
+    }
     s.cornering = !a.no_cornering;
     if let Some(wh) = a.budget_wh {
         s.energy_budget_j = Some(wh * 3600.0);
@@ -249,6 +276,20 @@ fn text(sc: &Scenario, p: &BoundProblem, r: &BoundResult) -> String {
         p.car.battery_power_max_w,
         p.grid.speed_max_mps * 3.6
     );
+    if s.breaker_heat_limit {
+        let _ = writeln!(
+            o,
+            "  breaker heat up to {:.2} of the trip heat, {}",
+            s.breaker_heat_margin,
+            if s.attacks == 1 {
+                "from the scenario's start".to_string()
+            } else if s.rest_s.is_finite() {
+                format!("cooling {:.0} s between attacks", s.rest_s)
+            } else {
+                "every attack from a cold breaker".to_string()
+            }
+        );
+    }
     o
 }
 

@@ -123,6 +123,12 @@ impl Progress for Bar {
     }
 }
 
+/// Target-speed knots of `evlap optimise`'s default search.
+pub const DEFAULT_TARGET_KNOTS: usize = 24;
+
+/// Current-cap knots of `evlap optimise`'s default search.
+pub const DEFAULT_CAP_KNOTS: usize = 12;
+
 /// The default decision space for a scenario: `target_knots` evenly spaced target speeds in
 /// 15–75 km/h, `cap_knots` battery-current caps in 0 to 1.6 × the breaker rating, global shift
 /// thresholds, and per-attack scales of 0.85–1.15.

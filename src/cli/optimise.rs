@@ -78,10 +78,10 @@ pub struct Args {
     #[arg(long, default_value_t = 48)]
     population: usize,
     /// Target-speed knots along the lap.
-    #[arg(long, default_value_t = 24)]
+    #[arg(long, default_value_t = super::common::DEFAULT_TARGET_KNOTS)]
     target_knots: usize,
     /// Current-cap knots along the lap (0: no cap profile, the controller's limit).
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = super::common::DEFAULT_CAP_KNOTS)]
     cap_knots: usize,
     /// Shift thresholds to search: a pair per gear (default; on kv40's default race 1441.2 s
     /// against 1455.8 s for one pair), or one up/down pair for all gears, searched on a grid
