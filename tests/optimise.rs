@@ -238,3 +238,56 @@ fn the_paper_car_cannot_run_the_race_but_can_optimise_a_lap() {
     assert_eq!(s["attack_times_s"].as_array().unwrap().len(), 1);
     assert!(s["feasible"].as_bool().unwrap());
 }
+
+/// `evlap pareto`: one row per budget, each search's race within its budget and above the
+/// bound, and the bound falls as the budget grows.
+#[test]
+fn pareto_front_stays_above_its_bound_and_within_each_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("front");
+    let run = evlap()
+        .args([
+            "pareto",
+            "scenarios/kv40-race.toml",
+            "--budgets-wh",
+            "62,73",
+            "--evals",
+            "300",
+            "--no-plots",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("pareto.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("budget_wh,bound_s,race_time_s,energy_wh,feasible,gap")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|f| match f {
+                    "true" => 1.0,
+                    "false" => 0.0,
+                    v => v.parse().unwrap(),
+                })
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    for r in &rows {
+        let (budget, bound, race, energy, feasible) = (r[0], r[1], r[2], r[3], r[4]);
+        assert_eq!(feasible, 1.0, "{csv}");
+        assert!(energy <= budget + 1e-9, "{csv}");
+        assert!(bound < race, "{csv}");
+        assert!((r[5] - (race / bound - 1.0)).abs() < 1e-9, "{csv}");
+    }
+    assert!(rows[1][1] < rows[0][1], "more energy, a lower bound: {csv}");
+}

@@ -125,12 +125,22 @@ struct RunSettings {
 /// choice, when runs searched global thresholds).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
-enum Shifts {
+pub enum Shifts {
     /// One up/down pair for every gear.
     #[default]
     Global,
     /// An up/down pair per gear.
     PerGear,
+}
+
+impl Shifts {
+    /// The shift space a search of this kind moves.
+    pub fn space(self) -> evlap::opt::strategy::ShiftSpace {
+        match self {
+            Shifts::Global => common::GLOBAL_SHIFT,
+            Shifts::PerGear => common::PER_GEAR_SHIFT,
+        }
+    }
 }
 
 /// Tightening solves of the bound without --time or --bound-solves.
@@ -242,10 +252,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         rules.attacks,
         settings.target_knots,
         settings.cap_knots,
-        match settings.shifts {
-            Shifts::Global => common::GLOBAL_SHIFT,
-            Shifts::PerGear => common::PER_GEAR_SHIFT,
-        },
+        settings.shifts.space(),
     );
     if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         eprintln!("computing the lower bound …");

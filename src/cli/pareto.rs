@@ -8,7 +8,7 @@ use evlap::opt::report::mmss;
 use evlap::opt::search::SearchSettings;
 
 use super::common::{self, Bar};
-use super::optimise::Objective;
+use super::optimise::{Objective, Shifts};
 
 /// Race time against the energy budget.
 ///
@@ -34,6 +34,10 @@ pub struct Args {
     /// Seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Shift thresholds to search, as in `evlap optimise`: a pair per gear (default) or one
+    /// pair for all gears.
+    #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
+    shifts: Shifts,
     /// Output folder (default: a new folder under results/).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -70,7 +74,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let settings = SearchSettings::evaluations(a.seed, a.evals);
     let budgets = if a.budgets_wh.is_empty() {
         // The unconstrained baseline's energy sets the scale.
-        let space = common::default_space(&sc, rules.attacks, 24, 12, common::GLOBAL_SHIFT);
+        let space = common::default_space(
+            &sc,
+            rules.attacks,
+            common::DEFAULT_TARGET_KNOTS,
+            common::DEFAULT_CAP_KNOTS,
+            a.shifts.space(),
+        );
         let bar = Bar::new(None, None, None);
         let problem = common::race_problem(&sc, rules, space, &bar);
         let b = evlap::opt::baseline::tune_constant_target(
@@ -101,7 +111,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.evals
     );
     // The bound for every budget, one solver reused (valid for the search space's largest cap).
-    let probe = common::default_space(&sc, rules.attacks, 24, 12, common::GLOBAL_SHIFT);
+    let probe = common::default_space(
+        &sc,
+        rules.attacks,
+        common::DEFAULT_TARGET_KNOTS,
+        common::DEFAULT_CAP_KNOTS,
+        a.shifts.space(),
+    );
     let bound_settings = common::race_bound_settings(&sc, &rules, &probe);
     let budgets_j: Vec<f64> = budgets.iter().map(|wh| wh * 3600.0).collect();
     let bounds = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &bound_settings)?
@@ -112,7 +128,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let bound_s = b.time_s();
         let mut r = rules;
         r.energy_budget_wh = Some(budget);
-        let space = common::default_space(&sc, r.attacks, 24, 12, common::GLOBAL_SHIFT);
+        let space = common::default_space(
+            &sc,
+            r.attacks,
+            common::DEFAULT_TARGET_KNOTS,
+            common::DEFAULT_CAP_KNOTS,
+            a.shifts.space(),
+        );
         let bar = Bar::new(Some(a.evals), None, None);
         let found = common::optimise_in(
             &sc,
