@@ -77,13 +77,14 @@ pub struct Args {
     /// Particles in the swarm.
     #[arg(long, default_value_t = 48)]
     population: usize,
-    /// Target-speed knots along the lap.
-    #[arg(long, default_value_t = super::common::DEFAULT_TARGET_KNOTS)]
-    target_knots: usize,
-    /// Current-cap knots along the lap (0: no cap profile, the controller's limit).
-    #[arg(long, default_value_t = super::common::DEFAULT_CAP_KNOTS)]
-    cap_knots: usize,
-    /// Shift thresholds to search: a pair per gear (default; on kv40's default race 1441.2 s
+    /// Target-speed knots along the lap (default: 48 for the race, 24 for a lap).
+    #[arg(long)]
+    target_knots: Option<usize>,
+    /// Current-cap knots along the lap (0: no cap profile, the controller's limit; default: 24
+    /// for the race, 12 for a lap).
+    #[arg(long)]
+    cap_knots: Option<usize>,
+    /// Shift thresholds to search: a pair per gear (default; on kv40's race, 24 target and 12 cap knots: 1441.2 s
     /// against 1455.8 s for one pair), or one up/down pair for all gears, searched on a grid
     /// first.
     #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
@@ -146,6 +147,12 @@ impl Shifts {
 /// Tightening solves of the bound without --time or --bound-solves.
 const DEFAULT_BOUND_SOLVES: usize = 12;
 
+/// Target-speed knots of the race's default search.
+const RACE_TARGET_KNOTS: usize = 48;
+
+/// Current-cap knots of the race's default search.
+const RACE_CAP_KNOTS: usize = 24;
+
 /// Default evaluation budget without --time or --evals.
 const DEFAULT_EVALS: u64 = 40_000;
 
@@ -203,7 +210,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 anyhow::ensure!(g >= 0.0, "--gap must be ≥ 0");
             }
             anyhow::ensure!(a.population >= 4, "--population must be at least 4");
-            anyhow::ensure!(a.target_knots >= 2, "--target-knots must be at least 2");
+            // The race's richer profiles pay on its default budget (kv40, 40 000 candidates,
+            // seeds 1/2/3: 1441.2/1439.2/1441.2 s with 24 and 12 knots, 1436.2/1436.1/1439.4 s
+            // with 48 and 24); the lap's do not (seed 1: 443.0 against 446.6 s).
+            let (target_knots, cap_knots) = match a.objective {
+                Objective::Race => (RACE_TARGET_KNOTS, RACE_CAP_KNOTS),
+                Objective::Lap => (
+                    super::common::DEFAULT_TARGET_KNOTS,
+                    super::common::DEFAULT_CAP_KNOTS,
+                ),
+            };
+            let target_knots = a.target_knots.unwrap_or(target_knots);
+            let cap_knots = a.cap_knots.unwrap_or(cap_knots);
+            anyhow::ensure!(target_knots >= 2, "--target-knots must be at least 2");
             let s = RunSettings {
                 scenario: std::path::absolute(&scenario).unwrap_or(scenario),
                 objective: a.objective,
@@ -216,8 +235,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 gap: a.gap,
                 seed: a.seed,
                 population: a.population,
-                target_knots: a.target_knots,
-                cap_knots: a.cap_knots,
+                target_knots,
+                cap_knots,
                 shifts: a.shifts,
                 bound_solves: a.bound_solves.unwrap_or_else(|| {
                     a.time.map_or(DEFAULT_BOUND_SOLVES, |d| {
