@@ -72,17 +72,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|| default_out_dir("pareto", &sc.file.name));
     create_dir(&out)?;
     let settings = SearchSettings::evaluations(a.seed, a.evals);
+    // Every budget searches the same space (the budget is a race rule, not a strategy).
+    let space = common::default_space(
+        &sc,
+        rules.attacks,
+        common::DEFAULT_TARGET_KNOTS,
+        common::DEFAULT_CAP_KNOTS,
+        a.shifts.space(),
+    );
     let budgets = if a.budgets_wh.is_empty() {
         // The unconstrained baseline's energy sets the scale.
-        let space = common::default_space(
-            &sc,
-            rules.attacks,
-            common::DEFAULT_TARGET_KNOTS,
-            common::DEFAULT_CAP_KNOTS,
-            a.shifts.space(),
-        );
         let bar = Bar::new(None, None, None);
-        let problem = common::race_problem(&sc, rules, space, &bar);
+        let problem = common::race_problem(&sc, rules, space.clone(), &bar);
         let b = evlap::opt::baseline::tune_constant_target(
             &problem,
             &sc.strategy.shift,
@@ -111,14 +112,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.evals
     );
     // The bound for every budget, one solver reused (valid for the search space's largest cap).
-    let probe = common::default_space(
-        &sc,
-        rules.attacks,
-        common::DEFAULT_TARGET_KNOTS,
-        common::DEFAULT_CAP_KNOTS,
-        a.shifts.space(),
-    );
-    let bound_settings = common::race_bound_settings(&sc, &rules, &probe);
+    let bound_settings = common::race_bound_settings(&sc, &rules, &space);
     let budgets_j: Vec<f64> = budgets.iter().map(|wh| wh * 3600.0).collect();
     let bounds = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &bound_settings)?
         .solve_budgets(&budgets_j)?;
@@ -128,18 +122,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let bound_s = b.time_s();
         let mut r = rules;
         r.energy_budget_wh = Some(budget);
-        let space = common::default_space(
-            &sc,
-            r.attacks,
-            common::DEFAULT_TARGET_KNOTS,
-            common::DEFAULT_CAP_KNOTS,
-            a.shifts.space(),
-        );
         let bar = Bar::new(Some(a.evals), None, None);
         let found = common::optimise_in(
             &sc,
             &r,
-            space,
+            space.clone(),
             &sc.strategy.shift,
             &settings,
             &bar,
