@@ -245,25 +245,18 @@ fn the_paper_car_cannot_run_the_race_but_can_optimise_a_lap() {
 fn pareto_front_stays_above_its_bound_and_within_each_budget() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("front");
-    let run = evlap()
-        .args([
-            "pareto",
-            "scenarios/kv40-race.toml",
-            "--budgets-wh",
-            "62,73",
-            "--evals",
-            "300",
-            "--no-plots",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let (code, _, stderr) = common::evlap(&[
+        "pareto",
+        "scenarios/kv40-race.toml",
+        "--budgets-wh",
+        "62,73",
+        "--evals",
+        "300",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
     let csv = std::fs::read_to_string(out.join("pareto.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(

@@ -87,11 +87,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return Err(bad("--attacks", format!("must be 1 or 3, got {attacks}")));
     }
     let mut s = if a.rules {
-        let rules = if attacks == 1 {
-            sc.lap_rules()
-        } else {
-            evlap::sim::race::RaceRules { attacks, ..sc.race }
-        };
+        let rules = evlap::sim::race::RaceRules { attacks, ..sc.race };
         let space = super::common::default_space(
             &sc,
             rules.attacks,

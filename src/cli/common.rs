@@ -123,10 +123,11 @@ impl Progress for Bar {
     }
 }
 
-/// Target-speed knots of `evlap optimise`'s default search.
+/// Target-speed knots of a lap's default search, and of `compare-gears` and `pareto` (the race
+/// in `evlap optimise` searches more).
 pub const DEFAULT_TARGET_KNOTS: usize = 24;
 
-/// Current-cap knots of `evlap optimise`'s default search.
+/// Current-cap knots of a lap's default search, and of `compare-gears` and `pareto`.
 pub const DEFAULT_CAP_KNOTS: usize = 12;
 
 /// The default decision space for a scenario: `target_knots` evenly spaced target speeds in

@@ -109,7 +109,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     let mut table = Vec::new();
     for (name, description, shift_space) in cases {
-        let space = common::default_space(&sc, rules.attacks, 24, 12, shift_space);
+        let space = common::default_space(
+            &sc,
+            rules.attacks,
+            common::DEFAULT_TARGET_KNOTS,
+            common::DEFAULT_CAP_KNOTS,
+            shift_space,
+        );
         let bar = Bar::new(Some(a.evals), None, None);
         let settings = SearchSettings::evaluations(a.seed, a.evals);
         let found = common::optimise_in(

@@ -84,9 +84,9 @@ pub struct Args {
     /// for the race, 12 for a lap).
     #[arg(long)]
     cap_knots: Option<usize>,
-    /// Shift thresholds to search: a pair per gear (default; on kv40's race, 24 target and 12 cap knots: 1441.2 s
-    /// against 1455.8 s for one pair), or one up/down pair for all gears, searched on a grid
-    /// first.
+    /// Shift thresholds to search: a pair per gear (default; on kv40's race with 24 target and 12
+    /// cap knots 1441.2 s against 1455.8 s for one pair), or one up/down pair for all gears,
+    /// searched on a grid first.
     #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
     shifts: Shifts,
     /// Solves that tighten the lower bound with the charge fast races must draw (below 10: the
