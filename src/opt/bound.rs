@@ -79,7 +79,11 @@
 //! - **R5 battery.** The open-circuit voltage and the resistance are taken at their most
 //!   favourable values `V̂`, `R_min` over the SOC range the segment can be in:
 //!   `q ≤ I_cap t`, `V̂ q ≥ E + R_min ∫I²`, `∫I² ≥ q²/t` (Cauchy–Schwarz, a rotated cone);
-//!   together they imply the power cap `E ≤ (V̂ I_cap − R_min I_cap²) t`. The SOC range of a
+//!   together they imply the power cap `E ≤ (V̂ I_cap − R_min I_cap²) t`. Current flows while
+//!   the wheel is driven but for what the motor draws while the hub freewheels (below the map's
+//!   zero-torque current `I_z`, so a battery current at most `I_z/η_c`): the charge
+//!   `q_on ≥ q − (I_z/η_c)(t − t_on)` flows within the on-time, and `∫I² ≥ q_on²/t_on` (kv40,
+//!   10 m grid, `bound --rules`: race 1296.3 → 1297.8 s). The SOC range of a
 //!   segment runs from the reserve to an *a-priori* upper bound: before it the car has at least
 //!   paid `α` × the road work of the farthest point passed (less its starting kinetic energy) in
 //!   this attack and in every earlier one, so it has drawn at least the charge whose OCV integral
@@ -93,14 +97,18 @@
 //! - **R6 breaker.** The thermal limit becomes the pointwise battery-current cap (a setting that
 //!   must be at least the largest cap any strategy uses; the controller's limit by default) and
 //!   the breaker's two heat equations `τ_j θ_j' = w_j k² − θ_j`, integrated exactly over chunks
-//!   of about 25 m: `τ_j (θ_j(end) − θ_j(start)) = w_j ∫k² dt − Θ_j`, `Θ_j = ∫θ_j dt ≥ 0`, with
+//!   of about 10 m: `τ_j (θ_j(end) − θ_j(start)) = w_j ∫k² dt − Θ_j`, `Θ_j = ∫θ_j dt ≥ 0`, with
 //!   `θ ≥ 0`, `θ₁ + θ₂ ≤ H` at the chunk ends (a counted race never exceeds the heat margin
 //!   `H = margin × k_u²` of [`BoundSettings::breaker_heat_margin`], so nor do its node heats)
 //!   and `Θ₁ + Θ₂ ≤ H t` over the chunk. Inside a chunk each node's heat is at most
 //!   `M_j = θ_j(start) + w_j ∫k² dt/τ_j` (its heating alone) and at most `H`, so
 //!   `Θ_j ≤ t min(M_j, H) ≤ H t − t_lo (H − M_j)` (McCormick, with `t ≥ t_lo` the chunk's time
 //!   at the speed ceiling): without it a chunk could claim to cool at the rate of a full breaker
-//!   while its heat is low (kv40 lap, 10 m grid: 398.6 → 405.2 s). The first attack starts from
+//!   while its heat is low (kv40 lap, 10 m grid: 398.6 → 405.2 s). Without heating a node
+//!   only decays from its start value, so `Θ_j ≥ θ_j(start) τ_j (1 − e^{−t_lo/τ_j})`: with the
+//!   row on the sum, a chunk cannot put all its cooling on the fast node while the slow one is
+//!   warm (kv40 race, 10 m grid, `bound --rules`: 1297.8 → 1300.9 s; 10 m chunks instead of
+//!   25 m, 1302.4 s; the lap 412.4 → 416.3 s with all three changes). The first attack starts from
 //!   the initial heat; each
 //!   later one from the previous attack's end heat cooled over the rest
 //!   (`θ_j e^{−rest/τ_j}`, exact with no current; an infinite rest, the default, starts every

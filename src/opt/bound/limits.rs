@@ -124,6 +124,8 @@ pub struct RelaxedCar {
     pub brake_decel_mps2: f64,
     /// Time in which the brakes close a speed excess, s.
     pub brake_response_s: f64,
+    /// Largest battery current without tractive force, A.
+    pub off_current_a: f64,
 }
 
 impl RelaxedCar {
@@ -249,6 +251,7 @@ impl RelaxedCar {
             ),
             brake_decel_mps2: car.brakes.max_decel_mps2,
             brake_response_s: car.brakes.response_time_s,
+            off_current_a: zero_torque_current_a(car, i_max) / eta_c,
         })
     }
 
@@ -548,6 +551,34 @@ fn torque_bounds(car: &Car, i_max_a: f64) -> Result<(f64, f64), BoundError> {
     Ok((k_t, t_max))
 }
 
+/// The largest motor current in `[0, i_max_a]` at which the map gives no positive torque at some
+/// speed, A: below it the hub may freewheel with current flowing. The map is bilinear, so
+/// between two speed nodes the torque is at least the smaller of theirs: the nodes decide.
+fn zero_torque_current_a(car: &Car, i_max_a: f64) -> f64 {
+    let map = &car.motor.torque_map;
+    let mut currents: Vec<f64> = map
+        .x_axis()
+        .points()
+        .iter()
+        .copied()
+        .filter(|&c| c > 0.0 && c < i_max_a)
+        .collect();
+    currents.insert(0, 0.0);
+    currents.push(i_max_a);
+    let mut most = 0.0f64;
+    for &n in map.y_axis().points() {
+        for w in currents.windows(2) {
+            let (t0, t1) = (map.eval(w[0], n), map.eval(w[1], n));
+            if t1 <= 0.0 {
+                most = most.max(w[1]);
+            } else if t0 <= 0.0 {
+                most = most.max(w[0] + (w[1] - w[0]) * (-t0) / (t1 - t0));
+            }
+        }
+    }
+    most
+}
+
 /// `(a, I₀)` of an affine bound `T ≤ a (I − I₀)` on the torque map for currents in
 /// `[0, i_max_a]`: `a` the largest slope between current nodes (at least `k_T`, so that `I₀ ≥ 0`),
 /// `I₀` the largest value that keeps every node (and the points at `i_max_a`) below the line. The
@@ -612,6 +643,25 @@ mod tests {
         // The affine bound of the DC map is the DC model itself.
         assert!((rc.torque_slope_nm_per_a - 0.123).abs() < 1e-9);
         assert!((rc.friction_current_a - 0.289).abs() < 1e-9);
+    }
+
+    #[test]
+    fn freewheeling_draws_at_most_the_off_current() {
+        let (sc, rc) = kv40();
+        // The DC map gives no torque up to I₀ = 0.289 A at every speed; through the controller
+        // that is at most I₀/η_c from the battery.
+        assert!((rc.off_current_a - 0.289 / 0.95).abs() < 1e-9);
+        let car = &sc.car;
+        for soc in [0.2, 0.6, 1.0] {
+            let pack = car.battery.pack_at(soc);
+            for rpm in [500.0, 2000.0, 3500.0] {
+                let omega = rpm * crate::model::motor::RPM_TO_RAD_PER_S;
+                let e = car.controller.deliver(&car.motor, &pack, 0.28, omega, 5.0);
+                assert!(car.motor.torque_map.eval(e.motor_current_a, rpm) <= 0.0);
+                assert!(e.battery_current_a > 0.0);
+                assert!(e.battery_current_a <= rc.off_current_a, "{soc} {rpm}: {e:?}");
+            }
+        }
     }
 
     #[test]

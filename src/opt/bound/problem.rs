@@ -7,7 +7,8 @@
 //! `q̂` (charge, `/ (I_cap h/v_ref)`),
 //! `ẑ ≥ q̂²/t̂` (`∫ I² dt`, `/ (I_cap² h/v_ref)`), `r̂ ≥ |ŵ − m̄|` (the deviation of the mean from
 //! the nodes), `ŝ_on` (`/ h`), `t̂_on`, `D̂_on`, `D̂_off` (`∫ v ds` on and off, `/ (h v_ref)`),
-//! `Ê_cu` (copper energy), `û₂ ≥ Ŵ²/t̂_on`; per gear its work `Ŵ_g`, on-distance `ŝ_g`,
+//! `Ê_cu` (copper energy), `û₂ ≥ Ŵ²/t̂_on`, `q̂_on` (charge drawn while the wheel is driven,
+//! `ẑ ≥ q̂_on²/t̂_on`); per gear its work `Ŵ_g`, on-distance `ŝ_g`,
 //! `∫ v ds` `D̂_g`, on-time `t̂_g` and `û_g ≥ Ŵ_g²/D̂_g`. After all attacks, one triple per SOC
 //! checkpoint: cumulative charge, energy and `∫ I² dt`, each over its own reference; then per
 //! attack the breaker's node heats at the chunk boundaries (`/ H`) and their integrals.
@@ -45,8 +46,9 @@ pub(crate) mod var {
     pub const D_OFF: usize = 10;
     pub const CU: usize = 11;
     pub const U2: usize = 12;
+    pub const Q_ON: usize = 13;
     /// Variables of every segment; then [`PER_GEAR`] per gear.
-    pub const BASE: usize = 13;
+    pub const BASE: usize = 14;
     /// Variables per gear.
     pub const PER_GEAR: usize = 5;
     /// Offset of gear `g`'s work (`j = 0`), on-distance (1), `∫ v ds` (2), on-time (3) and
@@ -161,8 +163,10 @@ pub(crate) struct Program {
 pub(crate) const OBJECTIVE_PER_TIME: f64 = 0.1;
 
 /// Length of the breaker's chunks, m: its heat limit is checked at their ends. A chunk takes
-/// about 2 s at race speeds, a tenth of the fast node's time constant.
-pub(crate) const BREAKER_CHUNK_M: f64 = 25.0;
+/// under a second at race speeds, a twentieth of the fast node's time constant: a chunk's
+/// cooling is bounded by its heat at the worst moment, and the error grows with its length
+/// (kv40 race, 10 m grid: 1300.9 s with 25 m chunks, 1302.4 s with 10 m).
+pub(crate) const BREAKER_CHUNK_M: f64 = 10.0;
 
 /// Builds the program for the relaxed car on the grid, within the charge box `cbox` (one piece
 /// of the partition of [`super::partition`]; [`ChargeBox::default`] for the whole space).
@@ -553,6 +557,20 @@ pub(crate) fn build(
                 Affine::var(col(var::Z), 1.0),
                 Affine::var(col(var::T), 1.0),
             );
+            // The current flows while the wheel is driven, but for what the motor draws below
+            // its zero-torque current while the hub freewheels: q_on ≥ q − I_off (t − t_on) is
+            // drawn within t_on, so ∫I² dt ≥ q_on²/t_on.
+            let i_off = rc.off_current_a / i_ref;
+            cb.le(Affine::var(col(var::Q_ON), -1.0));
+            cb.le(Affine::var(col(var::Q), 1.0)
+                .plus(col(var::Q_ON), -1.0)
+                .plus(col(var::T), -i_off)
+                .plus(col(var::T_ON), i_off));
+            cb.rotated(
+                Affine::var(col(var::Q_ON), 1.0),
+                Affine::var(col(var::Z), 1.0),
+                Affine::var(col(var::T_ON), 1.0),
+            );
         }
         // The simulator's time limit: a slower lap does not finish.
         if settings.lap_time_limit_s.is_finite() {
@@ -621,6 +639,10 @@ pub(crate) fn build(
                             .plus(l.seg(a, i, var::Z), -t_lo * w_j * k2 / tau_j);
                     }
                     cb.le(row);
+                    // Without heating the node decays from its start value, so
+                    // ∫θ dt ≥ θ_start τ (1 − e^{−t/τ}) ≥ θ_start τ (1 − e^{−t_lo/τ}).
+                    let decay = tau_j * (1.0 - (-t_lo / tau_j).exp());
+                    cb.le(Affine::var(theta, decay / m_ref).plus(integral, -1.0));
                 }
                 cb.eq(fast.scaled(m_ref / tau1));
                 cb.eq(slow.scaled(m_ref / tau2));
