@@ -419,7 +419,8 @@ pub fn tightened_bound(
 ) -> anyhow::Result<Option<evlap::opt::bound::tighten::TightenedBound>> {
     use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
     let mut settings = race_bound_settings(sc, rules, space);
-    settings.grid_step_m = TIGHTEN_GRID_M;
+    let (grid_m, solves) = tighten_grid(solves);
+    settings.grid_step_m = grid_m;
     let root = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &settings)?;
     let ts = TightenSettings::within(solves, root.checkpoints().len());
     if ts.trials == 0 {
@@ -456,6 +457,25 @@ pub fn race_bound_settings(
 /// plain bound is 0.6 % looser than on the 5 m grid (kv40, 9.2 A: 1271.8 s against 1279.3 s,
 /// measured 2026-12-14).
 pub const TIGHTEN_GRID_M: f64 = 20.0;
+
+/// The finer grid of a long tightening, m: a solve costs about three on [`TIGHTEN_GRID_M`]
+/// and the bound is tighter (kv40 race under the rules, 36 solves: 1340.6 s in 185 s against
+/// 1330.6 s in 67 s, measured 2026-12-14).
+pub const FINE_TIGHTEN_GRID_M: f64 = 10.0;
+
+/// Budgets of at least this many [`TIGHTEN_GRID_M`] solves are spent on
+/// [`FINE_TIGHTEN_GRID_M`], at a third of the count.
+pub const FINE_TIGHTEN_MIN_SOLVES: usize = 108;
+
+/// The grid, m, and the number of solves on it for a tightening budget of `solves` solves on
+/// [`TIGHTEN_GRID_M`].
+pub fn tighten_grid(solves: usize) -> (f64, usize) {
+    if solves >= FINE_TIGHTEN_MIN_SOLVES {
+        (FINE_TIGHTEN_GRID_M, solves / 3)
+    } else {
+        (TIGHTEN_GRID_M, solves)
+    }
+}
 
 /// A strategy optimised in one decision space.
 pub struct Optimised {

@@ -89,8 +89,9 @@ pub struct Args {
     /// searched on a grid first.
     #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
     shifts: Shifts,
-    /// Solves that tighten the lower bound with the charge fast races must draw (below 10: the
-    /// plain bound). Default: 12, or one per 5 s of --time (at most 400).
+    /// Solves that tighten the lower bound with the charge fast races must draw, on a 20 m grid
+    /// (below 10: the plain bound; from 108 on, a third as many on a 10 m grid, each about three
+    /// times the work and tighter). Default: 12, or one per 5 s of --time (at most 400).
     #[arg(long)]
     bound_solves: Option<usize>,
     /// Output folder (default: a new folder under results/).
@@ -164,8 +165,9 @@ struct Summary<'a> {
     gap: Option<f64>,
     /// The plain bound (10 m grid), s.
     bound_plain_s: Option<f64>,
-    /// The tightened bound (20 m grid), s, and its solves.
+    /// The tightened bound, s, its grid, m, and its solves.
     bound_tightened_s: Option<f64>,
+    bound_tightened_grid_m: Option<f64>,
     bound_tightened_solves: usize,
     evaluations: u64,
     simulated_steps: u64,
@@ -362,6 +364,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         gap: bound_s.map(|b| (outcome.total_time_s - b) / b),
         bound_plain_s: plain_s,
         bound_tightened_s: tightened.as_ref().map(|p| p.time_s),
+        bound_tightened_grid_m: tightened
+            .as_ref()
+            .map(|_| common::tighten_grid(settings.bound_solves).0),
         bound_tightened_solves: tightened.as_ref().map_or(0, |p| p.solves),
         evaluations: log.evaluations,
         simulated_steps: log.steps,
@@ -400,8 +405,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
         if let (Some(plain), Some(p)) = (plain_s, &tightened) {
             println!(
-                "    plain bound {plain:.1} s; tightened by the charge of fast races {:.1} s ({} solves)",
-                p.time_s, p.solves
+                "    plain bound {plain:.1} s; tightened by the charge of fast races {:.1} s ({} solves, {:.0} m grid)",
+                p.time_s,
+                p.solves,
+                common::tighten_grid(settings.bound_solves).0
             );
         }
     }

@@ -87,7 +87,9 @@
 //!   segment runs from the reserve to an *a-priori* upper bound: before it the car has at least
 //!   paid `α` × the road work of the farthest point passed (less its starting kinetic energy) in
 //!   this attack and in every earlier one, so it has drawn at least the charge whose OCV integral
-//!   is that energy. The cut-off voltage and the controller's maximum-power clamp lower `I_cap`.
+//!   is that energy. The cut-off voltage (or the controller's low-voltage cutback, when it is
+//!   higher: it holds every step's current to `(V_oc − V_cb)/R`) and the controller's
+//!   maximum-power clamp lower `I_cap`.
 //!   At checkpoints every `soc_checkpoint_m` the cumulative energy and ohmic loss are at most the
 //!   OCV integral of the cumulative charge, concave in the charge, by its tangents ([`limits`]).
 //!   (The program may overstate the charge it draws, the charge relation being an inequality, so

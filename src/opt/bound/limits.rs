@@ -104,7 +104,8 @@ pub struct RelaxedCar {
     pub ocv_envelope: Vec<(f64, f64)>,
     /// Breakpoints `(soc, R)` of the pack resistance over the SOC range, SOC ascending.
     pub resistance_nodes: Vec<(f64, f64)>,
-    /// Terminal voltage cut-off, V.
+    /// Terminal voltage the battery current never takes the pack below: the cut-off (below it
+    /// the lap ends), or the controller's low-voltage cutback when that is higher, V.
     pub cutoff_voltage_v: f64,
     /// The battery-current cap of the settings, A.
     pub current_cap_setting_a: f64,
@@ -178,11 +179,16 @@ impl RelaxedCar {
             .iter()
             .map(|&s| bat.pack_at(s).resistance_ohm)
             .fold(f64::INFINITY, f64::min);
+        // The cutback holds every step's current to (V_oc − V_cb)/R at the step's SOC.
+        let cutoff_v = car
+            .controller
+            .undervoltage_limit_v
+            .map_or(bat.cutoff_voltage_v, |v| v.max(bat.cutoff_voltage_v));
         let cap = effective_cap(
             settings.battery_current_cap_a,
             ocv_max_v,
             resistance_min_ohm,
-            bat.cutoff_voltage_v,
+            cutoff_v,
         );
         let capacity_c = bat.pack_capacity_ah(p.cell_capacity_ah) * 3600.0;
 
@@ -238,7 +244,7 @@ impl RelaxedCar {
                 .iter()
                 .map(|&s| (s, bat.pack_at(s).resistance_ohm))
                 .collect(),
-            cutoff_voltage_v: bat.cutoff_voltage_v,
+            cutoff_voltage_v: cutoff_v,
             current_cap_setting_a: settings.battery_current_cap_a,
             breaker_string_a2: string_a2,
             breaker_heat_max: settings.breaker_heat_margin * b.trip_threshold(),
@@ -659,7 +665,10 @@ mod tests {
                 let e = car.controller.deliver(&car.motor, &pack, 0.28, omega, 5.0);
                 assert!(car.motor.torque_map.eval(e.motor_current_a, rpm) <= 0.0);
                 assert!(e.battery_current_a > 0.0);
-                assert!(e.battery_current_a <= rc.off_current_a, "{soc} {rpm}: {e:?}");
+                assert!(
+                    e.battery_current_a <= rc.off_current_a,
+                    "{soc} {rpm}: {e:?}"
+                );
             }
         }
     }
@@ -724,9 +733,13 @@ mod tests {
         let mut s = BoundSettings::from_scenario(&sc);
         s.reserve_soc = 0.05;
         let rc = RelaxedCar::new(&sc.car, &s).unwrap();
+        // kv40's controller cuts back at 40.2 V, above the 40.0 V cut-off: no step's current
+        // takes the pack below the cutback.
+        assert_eq!(sc.car.controller.undervoltage_limit_v, Some(40.2));
+        assert_eq!(rc.cutoff_voltage_v, 40.2);
         let true_cap = |q: f64| {
             let p = bat.pack_at(rc.initial_soc - q / rc.capacity_c);
-            (p.ocv_v - bat.cutoff_voltage_v) / p.resistance_ohm
+            (p.ocv_v - rc.cutoff_voltage_v) / p.resistance_ohm
         };
         for from in [0.0, 1500.0, 3500.0, 5500.0] {
             let lines = rc.cutoff_lines(from, f64::INFINITY, 4, 0.0);
@@ -752,8 +765,9 @@ mod tests {
                 "from {from} C: line {at_from} A, envelope {envelope} A"
             );
         }
-        // On kv40 the cut-off current falls from about 11 A when full to about 3 A at 10 %.
-        assert!((true_cap(0.0) - 11.2).abs() < 0.1);
-        assert!((true_cap(0.9 * rc.capacity_c) - 3.0).abs() < 0.1);
+        // On kv40 the cutback's current falls from about 11 A when full to about 2.9 A at 10 %
+        // ((56.4 − 40.2)/1.47 and (47.4 − 40.2)/2.48).
+        assert!((true_cap(0.0) - 11.02).abs() < 0.01);
+        assert!((true_cap(0.9 * rc.capacity_c) - 2.91).abs() < 0.01);
     }
 }
