@@ -124,7 +124,8 @@ fn lossless_flat_lap_under_a_speed_cap_takes_length_over_cap() {
     let r = bound(&car, &track, &continuous(&car, 10.0)).unwrap();
     let t = solved(&r).total_time_s;
     // The brakes hold the car within 1e-4 s × (260 W / (10 m/s · 85 kg)) ≈ 3e-5 m/s of the cap.
-    assert!(t <= 100.0 * (1.0 + 1e-7), "bound {t} s above L/v = 100 s");
+    // Up to the solver's duality gap, 1e-6.
+    assert!(t <= 100.0 * (1.0 + 1e-6), "bound {t} s above L/v = 100 s");
     assert!(
         t >= 100.0 * (1.0 - 1e-4),
         "bound {t} s far below L/v = 100 s"
@@ -143,7 +144,7 @@ fn flat_power_limited_lap_runs_at_the_steady_speed() {
     let t = solved(&r).total_time_s;
     let want = 3000.0 / v_s;
     assert!(
-        t <= want * (1.0 + 1e-7),
+        t <= want * (1.0 + 1e-6),
         "bound {t} s above the steady lap {want} s"
     );
     assert!(
@@ -889,8 +890,8 @@ fn the_heat_margin_and_the_rests_tighten_the_bound_in_order() {
     eprintln!(
         "8 A race: cold starts {loose:.6} s, 600 s rests {rested:.6} s, margin 0.6 {tight:.1} s"
     );
-    // Up to the solver's accuracy on the race program (about 1e-7 of the time measured).
-    assert!(rested >= loose * (1.0 - 1e-6));
+    // Up to the solver's accuracy on the race program (its duality gap is 1e-6 of the time).
+    assert!(rested >= loose * (1.0 - 2e-6));
     assert!(tight > rested);
 }
 

@@ -155,7 +155,7 @@
 //! least bound over the pieces (before the per-gear losses: 1225.5 s → 1252.8 s after 39
 //! solves).
 //!
-//! Not covered: rounding, and the solver's tolerances (duality gap 1e-7), both far below every
+//! Not covered: rounding, and the solver's tolerances (duality gap 1e-6), both far below every
 //! modelling margin above. The kernel-lag corrections are for `sim_dt_s`; set it to the step the
 //! compared simulations use (0 gives the bound of the continuous model).
 //!

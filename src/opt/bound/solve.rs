@@ -31,7 +31,7 @@ impl BoundStatus {
 }
 
 /// Absolute and relative duality gap at which a solve counts as solved.
-pub const SOLVER_GAP: f64 = 1e-7;
+pub const SOLVER_GAP: f64 = 1e-6;
 
 fn settings(p: &BoundProblem) -> Result<DefaultSettings<f64>, BoundError> {
     DefaultSettingsBuilder::default()
@@ -40,8 +40,10 @@ fn settings(p: &BoundProblem) -> Result<DefaultSettings<f64>, BoundError> {
         .presolve_enable(false)
         .max_iter(p.settings.max_iterations)
         .time_limit(p.settings.solver_time_limit_s)
-        // A duality gap of 1e-7 (clarabel's default 1e-8) is far below every modelling margin,
-        // and the per-gear program often stalls between the two (measured on kv40's race).
+        // A duality gap of 1e-6 (clarabel's default 1e-8) is far below every modelling margin
+        // (a millisecond on a race), and the program often stalls below it: at 1e-7 kv40's race
+        // under the rules on a 10 m grid ended "almost solved" after 51 iterations, at 1e-6 it
+        // is solved after 44 at the same bound (1303.3 s).
         .tol_gap_abs(SOLVER_GAP)
         .tol_gap_rel(SOLVER_GAP)
         .build()
