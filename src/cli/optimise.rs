@@ -214,7 +214,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             anyhow::ensure!(a.population >= 4, "--population must be at least 4");
             // The race's richer profiles pay on its default budget (kv40, 40 000 candidates,
             // seeds 1/2/3: 1441.2/1439.2/1441.2 s with 24 and 12 knots, 1436.2/1436.1/1439.4 s
-            // with 48 and 24); the lap's do not (seed 1: 443.0 against 446.6 s).
+            // with 48 and 24; seed 1 again with the bound's later rows and seeds: 1441.2 against
+            // 1439.6 s); the lap's do not (seed 1: 443.0 against 446.6 s).
             let (target_knots, cap_knots) = match a.objective {
                 Objective::Race => (RACE_TARGET_KNOTS, RACE_CAP_KNOTS),
                 Objective::Lap => (
