@@ -469,7 +469,7 @@ pub const FINE_TIGHTEN_MIN_SOLVES: usize = 108;
 
 /// The grid, m, and the number of solves on it for a tightening budget of `solves` solves on
 /// [`TIGHTEN_GRID_M`].
-pub fn tighten_grid(solves: usize) -> (f64, usize) {
+fn tighten_grid(solves: usize) -> (f64, usize) {
     if solves >= FINE_TIGHTEN_MIN_SOLVES {
         (FINE_TIGHTEN_GRID_M, solves / 3)
     } else {

@@ -365,9 +365,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         gap: bound_s.map(|b| (outcome.total_time_s - b) / b),
         bound_plain_s: plain_s,
         bound_tightened_s: tightened.as_ref().map(|p| p.time_s),
-        bound_tightened_grid_m: tightened
-            .as_ref()
-            .map(|_| common::tighten_grid(settings.bound_solves).0),
+        bound_tightened_grid_m: tightened.as_ref().map(|p| p.grid_step_m),
         bound_tightened_solves: tightened.as_ref().map_or(0, |p| p.solves),
         evaluations: log.evaluations,
         simulated_steps: log.steps,
@@ -407,9 +405,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let (Some(plain), Some(p)) = (plain_s, &tightened) {
             println!(
                 "    plain bound {plain:.1} s; tightened by the charge of fast races {:.1} s ({} solves, {:.0} m grid)",
-                p.time_s,
-                p.solves,
-                common::tighten_grid(settings.bound_solves).0
+                p.time_s, p.solves, p.grid_step_m
             );
         }
     }

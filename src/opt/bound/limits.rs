@@ -562,15 +562,10 @@ fn torque_bounds(car: &Car, i_max_a: f64) -> Result<(f64, f64), BoundError> {
 /// between two speed nodes the torque is at least the smaller of theirs: the nodes decide.
 fn zero_torque_current_a(car: &Car, i_max_a: f64) -> f64 {
     let map = &car.motor.torque_map;
-    let mut currents: Vec<f64> = map
-        .x_axis()
-        .points()
-        .iter()
-        .copied()
-        .filter(|&c| c > 0.0 && c < i_max_a)
-        .collect();
-    currents.insert(0, 0.0);
-    currents.push(i_max_a);
+    let mut currents = current_points(car, i_max_a);
+    if currents[0] > 0.0 {
+        currents.insert(0, 0.0);
+    }
     let mut most = 0.0f64;
     for &n in map.y_axis().points() {
         for w in currents.windows(2) {
@@ -592,14 +587,7 @@ fn zero_torque_current_a(car: &Car, i_max_a: f64) -> f64 {
 fn torque_affine(car: &Car, i_max_a: f64, k_t: f64) -> (f64, f64) {
     let map = &car.motor.torque_map;
     let speeds = map.y_axis().points();
-    let mut currents: Vec<f64> = map
-        .x_axis()
-        .points()
-        .iter()
-        .copied()
-        .filter(|&c| (0.0..i_max_a).contains(&c))
-        .collect();
-    currents.push(i_max_a);
+    let currents = current_points(car, i_max_a);
     let mut slope = k_t;
     for &n in speeds {
         for w in currents.windows(2) {
@@ -613,6 +601,21 @@ fn torque_affine(car: &Car, i_max_a: f64, k_t: f64) -> (f64, f64) {
         .fold(f64::INFINITY, f64::min)
         .max(0.0);
     (slope, i0)
+}
+
+/// The motor map's current nodes in `[0, i_max_a)`, then `i_max_a`, ascending, A.
+fn current_points(car: &Car, i_max_a: f64) -> Vec<f64> {
+    let mut currents: Vec<f64> = car
+        .motor
+        .torque_map
+        .x_axis()
+        .points()
+        .iter()
+        .copied()
+        .filter(|&c| (0.0..i_max_a).contains(&c))
+        .collect();
+    currents.push(i_max_a);
+    currents
 }
 
 /// The table nodes strictly inside `(lo, hi)` with both ends, ascending.

@@ -99,6 +99,8 @@ pub struct TightenedBound {
     pub time_s: f64,
     /// The untightened bound on the same grid, s.
     pub untightened_s: f64,
+    /// The grid step the tightening solved on, m.
+    pub grid_step_m: f64,
     /// The time cap whose floors gave the bound, s.
     pub cap_s: f64,
     /// The floors of that cap at the checkpoints, C (0: none).
@@ -215,6 +217,7 @@ pub fn tightened_bound(
     Ok(Some(TightenedBound {
         time_s: best.0,
         untightened_s,
+        grid_step_m: settings.grid_step_m,
         cap_s: best.1,
         floors_c: best.2,
         solves,
