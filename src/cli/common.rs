@@ -84,6 +84,12 @@ impl Bar {
         }
     }
 
+    /// The bar with its clock started at `t` (a time budget that began before the bar).
+    pub fn started_at(mut self, t: std::time::Instant) -> Self {
+        self.started = t;
+        self
+    }
+
     /// Removes the bar.
     pub fn finish(&self) {
         self.bar.finish_and_clear();

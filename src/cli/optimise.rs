@@ -62,7 +62,8 @@ pub struct Args {
     /// What to minimise.
     #[arg(long, value_enum, default_value_t = Objective::Race)]
     objective: Objective,
-    /// Wall-clock budget, e.g. 90s, 10m, 8h.
+    /// Wall-clock budget of the whole run, e.g. 90s, 10m, 8h: the lower bound's solves first
+    /// (see --bound-solves), then the search in the time they leave.
     #[arg(long, value_parser = common::parse_duration)]
     time: Option<std::time::Duration>,
     /// Evaluation budget (candidate races).
@@ -91,7 +92,8 @@ pub struct Args {
     shifts: Shifts,
     /// Solves that tighten the lower bound with the charge fast races must draw, on a 20 m grid
     /// (below 10: the plain bound; from 108 on, a third as many on a 10 m grid, each about three
-    /// times the work and tighter). Default: 12, or one per 5 s of --time (at most 400).
+    /// times the work and tighter). Default: 12, or with --time one per 5 s of it (at most 400;
+    /// under 50 s, the plain bound).
     #[arg(long)]
     bound_solves: Option<usize>,
     /// Output folder (default: a new folder under results/).
@@ -243,7 +245,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 shifts: a.shifts,
                 bound_solves: a.bound_solves.unwrap_or_else(|| {
                     a.time.map_or(DEFAULT_BOUND_SOLVES, |d| {
-                        ((d.as_secs_f64() / 5.0) as usize).clamp(DEFAULT_BOUND_SOLVES, 400)
+                        ((d.as_secs_f64() / 5.0) as usize).min(400)
                     })
                 }),
             };
@@ -290,7 +292,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (Some(b), Some(p)) => Some(b.max(p.time_s)),
         (b, _) => b,
     };
-    let bar = Bar::new(settings.evals, settings.time_s, bound_s);
+    // A time budget is the whole run's, the bound's solves included (`t0`: this session's start).
+    let search_budget_s = settings
+        .time_s
+        .map(|s| (s - t0.elapsed().as_secs_f64()).max(0.0));
+    let bar = Bar::new(settings.evals, settings.time_s, bound_s).started_at(t0);
     let shift = &sc.strategy.shift;
     let thresholds = format!(
         "{:.0}/{:.0} rpm",
@@ -299,7 +305,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let search_settings = SearchSettings {
         population: settings.population,
         max_evaluations: settings.evals,
-        time_budget: settings.time_s.map(std::time::Duration::from_secs_f64),
+        // The search has what the bound left of a time budget (its shares of swarm, CMA-ES and
+        // polish are of that). A resumed run's earlier sessions count with the search's own
+        // clock, their bound's solves do not.
+        time_budget: search_budget_s.map(std::time::Duration::from_secs_f64),
         gap_tolerance: settings.gap,
         bound_s,
         checkpoint_dir: Some(out.join("checkpoint")),
