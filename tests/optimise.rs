@@ -239,6 +239,36 @@ fn the_paper_car_cannot_run_the_race_but_can_optimise_a_lap() {
     assert!(s["feasible"].as_bool().unwrap());
 }
 
+/// A wall-clock budget is the whole run's: under 50 s it buys the plain bound alone (no
+/// tightening solves), and the search still ends with a strategy and a counted lap.
+#[test]
+fn a_short_time_budget_gets_the_plain_bound_and_still_a_strategy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("short");
+    let o = evlap()
+        .args([
+            "optimise",
+            "scenarios/kv40-race.toml",
+            "--objective",
+            "lap",
+            "--time",
+            "5s",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(SMALL)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    assert_eq!(s["bound_tightened_solves"], 0, "{s}");
+    assert!(s["bound_tightened_s"].is_null(), "{s}");
+    assert_eq!(s["bound_s"], s["bound_plain_s"]);
+    assert!(s["feasible"].as_bool().unwrap(), "{s}");
+    assert!(s["race_time_s"].as_f64().unwrap() >= s["bound_s"].as_f64().unwrap());
+    assert!(out.join("best_strategy.toml").exists());
+}
+
 /// `evlap pareto`: one row per budget, each search's race within its budget and above the
 /// bound, and the bound falls as the budget grows.
 #[test]
