@@ -164,6 +164,8 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
     );
     assert!(ckpt.exists());
     assert!(!killed.join("summary.json").exists());
+    // The resumed run reads the bound back instead of solving it again: the same summary.
+    assert!(killed.join("checkpoint").join("bound.bin").exists());
 
     let o = evlap()
         .args(["optimise", "--resume", killed.to_str().unwrap()])

@@ -147,6 +147,35 @@ impl Shifts {
     }
 }
 
+/// The bound a run solved, kept in its checkpoint folder for `--resume` (bincode: it keeps
+/// every float, infinities included).
+#[derive(Serialize, Deserialize)]
+struct BoundCache {
+    plain: evlap::opt::bound::BoundResult,
+    tightened: Option<evlap::opt::bound::tighten::TightenedBound>,
+    /// Wall time of the first session up to the end of the bound, s.
+    wall_s: f64,
+}
+
+/// The bound's file in a run's checkpoint folder.
+const BOUND_FILE: &str = "bound.bin";
+
+/// The bound of a run folder, if it holds a readable one (a run checkpointed by an evlap
+/// without it, or of another format, solves the bound again).
+fn read_bound(path: &std::path::Path) -> Option<BoundCache> {
+    let bytes = std::fs::read(path).ok()?;
+    match bincode::deserialize(&bytes) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            eprintln!(
+                "{}: not read ({e}); solving the bound again",
+                path.display()
+            );
+            None
+        }
+    }
+}
+
 /// Tightening solves of the bound without --time or --bound-solves.
 const DEFAULT_BOUND_SOLVES: usize = 12;
 
@@ -278,24 +307,52 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         settings.cap_knots,
         settings.shifts.space(),
     );
-    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
-        eprintln!("computing the lower bound …");
-    }
-    let bound = common::race_bound(&sc, &rules, &space)?;
-    let plain_s = bound.time_s();
-    let tightened = if plain_s.is_some() {
-        common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?
+    // A resumed run reads the bound its first session solved (the same numbers: the solves are
+    // deterministic), so it neither pays for them again nor loses them from its time budget.
+    let bound_file = out.join("checkpoint").join(BOUND_FILE);
+    let cached = if a.resume.is_some() {
+        read_bound(&bound_file)
     } else {
         None
     };
+    let resumed_bound = cached.is_some();
+    let BoundCache {
+        plain: bound,
+        tightened,
+        wall_s: bound_wall_s,
+    } = match cached {
+        Some(c) => c,
+        None => {
+            if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                eprintln!("computing the lower bound …");
+            }
+            let plain = common::race_bound(&sc, &rules, &space)?;
+            let tightened = if plain.time_s().is_some() {
+                common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?
+            } else {
+                None
+            };
+            let c = BoundCache {
+                plain,
+                tightened,
+                wall_s: t0.elapsed().as_secs_f64(),
+            };
+            create_dir(&out.join("checkpoint"))?;
+            write_atomic(&bound_file, &bincode::serialize(&c)?)?;
+            c
+        }
+    };
+    let plain_s = bound.time_s();
     let bound_s = match (plain_s, &tightened) {
         (Some(b), Some(p)) => Some(b.max(p.time_s)),
         (b, _) => b,
     };
-    // A time budget is the whole run's, the bound's solves included (`t0`: this session's start).
-    let search_budget_s = settings
-        .time_s
-        .map(|s| (s - t0.elapsed().as_secs_f64()).max(0.0));
+    // A time budget is the whole run's, the bound's solves included: this session's time so far
+    // (`t0`), and the first session's bound when it was read back.
+    let search_budget_s = settings.time_s.map(|s| {
+        let before = if resumed_bound { bound_wall_s } else { 0.0 };
+        (s - before - t0.elapsed().as_secs_f64()).max(0.0)
+    });
     let bar = Bar::new(settings.evals, settings.time_s, bound_s).started_at(t0);
     let shift = &sc.strategy.shift;
     let thresholds = format!(
@@ -306,8 +363,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         population: settings.population,
         max_evaluations: settings.evals,
         // The search has what the bound left of a time budget (its shares of swarm, CMA-ES and
-        // polish are of that). A resumed run's earlier sessions count with the search's own
-        // clock, their bound's solves do not.
+        // polish are of that); a resumed run's earlier sessions count with the search's clock.
         time_budget: search_budget_s.map(std::time::Duration::from_secs_f64),
         gap_tolerance: settings.gap,
         bound_s,

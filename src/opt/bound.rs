@@ -437,7 +437,7 @@ pub enum BoundError {
 }
 
 /// How the solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BoundStatus {
     /// Solved to full accuracy.
@@ -475,7 +475,7 @@ impl BoundStatus {
 }
 
 /// One attack of a solved bound.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AttackBound {
     /// Lower bound on the attack's time, s.
     pub time_s: f64,
@@ -490,7 +490,7 @@ pub struct AttackBound {
 }
 
 /// The numbers of a solved bound.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BoundSolution {
     /// Lower bound on the sum of the attack times, s.
     pub total_time_s: f64,
@@ -531,7 +531,7 @@ impl BoundSolution {
 }
 
 /// The outcome of a solve: a status, and the numbers when it solved.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BoundResult {
     /// How the solve ended.
     pub status: BoundStatus,

@@ -93,7 +93,7 @@ impl TightenSettings {
 }
 
 /// The tightened bound.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TightenedBound {
     /// Lower bound on the race time, s.
     pub time_s: f64,
