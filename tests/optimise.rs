@@ -316,3 +316,60 @@ fn pareto_front_stays_above_its_bound_and_within_each_budget() {
     }
     assert!(rows[1][1] < rows[0][1], "more energy, a lower bound: {csv}");
 }
+
+/// `evlap compare-gears`: the five strategies, each counted, each at or above the one bound that
+/// holds any gear strategy, with the gap to it.
+#[test]
+fn compare_gears_rows_stay_above_the_one_bound_for_any_gears() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("gears");
+    let (code, stdout, stderr) = common::evlap(&[
+        "compare-gears",
+        "scenarios/kv40-race.toml",
+        "--objective",
+        "lap",
+        "--evals",
+        "200",
+        "--climbs",
+        "2",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("lower bound for any gear strategy"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("gears.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let header = reader.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (feasible, race, bound, gap) = (
+        col("feasible"),
+        col("race_time_s"),
+        col("bound_s"),
+        col("gap"),
+    );
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
+    let names: Vec<&str> = rows.iter().map(|r| &r[0]).collect();
+    assert_eq!(
+        names,
+        [
+            "paper",
+            "global",
+            "per_gear",
+            "per_section",
+            "hold_low_gear"
+        ]
+    );
+    let num = |r: &csv::StringRecord, k: usize| -> f64 { r[k].parse().unwrap() };
+    let b0 = num(&rows[0], bound);
+    for r in &rows {
+        let (t, b, g) = (num(r, race), num(r, bound), num(r, gap));
+        assert_eq!(&r[feasible], "true", "{csv}");
+        assert_eq!(b, b0, "one bound for every row: {csv}");
+        assert!(b < t, "{csv}");
+        assert!((g - (t / b - 1.0)).abs() < 1e-9, "{csv}");
+    }
+}

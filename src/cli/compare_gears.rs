@@ -104,8 +104,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    // One lower bound holds every row: it relaxes the gears altogether, and the rows' spaces share
+    // the cap and speed ranges that make it valid (the largest cap, the fastest target).
+    let bound_space = common::default_space(
+        &sc,
+        rules.attacks,
+        common::DEFAULT_TARGET_KNOTS,
+        common::DEFAULT_CAP_KNOTS,
+        common::GLOBAL_SHIFT,
+    );
+    let bound_s = common::race_bound(&sc, &rules, &bound_space)?.time_s();
+    match bound_s {
+        Some(b) => println!(
+            "  lower bound for any gear strategy: {} ({b:.1} s, plain bound on a 10 m grid)",
+            mmss(b)
+        ),
+        None => println!("  lower bound: the bound's program did not solve"),
+    }
+    let gap = |t: f64| bound_s.map(|b| (t - b) / b);
     let mut csv = String::from(
-        "strategy,description,feasible,race_time_s,energy_wh,shifts,attack_times_s,evaluations\n",
+        "strategy,description,feasible,race_time_s,energy_wh,shifts,attack_times_s,evaluations,bound_s,gap\n",
     );
     let mut table = Vec::new();
     for (name, description, shift_space) in cases {
@@ -147,13 +165,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .iter()
             .map(|x| format!("{:.2}", x.lap_time_s))
             .collect();
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         csv.push_str(&format!(
-            "{name},\"{description}\",{},{},{},{shifts},{},{}\n",
+            "{name},\"{description}\",{},{},{},{shifts},{},{},{},{}\n",
             o.outcome.feasible(),
             o.outcome.total_time_s,
             o.outcome.energy_wh(),
             times.join(";"),
-            o.log.evaluations
+            o.log.evaluations,
+            opt(bound_s),
+            opt(gap(o.outcome.total_time_s))
         ));
         write_atomic(
             &out.join(format!("{name}_strategy.toml")),
@@ -192,17 +213,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     println!(
-        "\n{:<14} {:<55} {:>10} {:>9} {:>7}",
-        "strategy", "", "race", "energy", "shifts"
+        "\n{:<14} {:<55} {:>10} {:>9} {:>7} {:>7}",
+        "strategy", "", "race", "energy", "shifts", "gap"
     );
     for (name, description, o) in &table {
         println!(
-            "{:<14} {:<55} {:>10} {:>7.2}Wh {:>7}",
+            "{:<14} {:<55} {:>10} {:>7.2}Wh {:>7} {:>7}",
             name,
             description,
             mmss(o.outcome.total_time_s),
             o.outcome.energy_wh(),
-            o.outcome.attacks.iter().map(|x| x.shifts).sum::<u32>()
+            o.outcome.attacks.iter().map(|x| x.shifts).sum::<u32>(),
+            gap(o.outcome.total_time_s).map_or("—".into(), |g| format!("{:.2} %", 100.0 * g))
         );
     }
     println!("wrote {}", out.display());
