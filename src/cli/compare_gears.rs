@@ -20,7 +20,8 @@ use super::optimise::Objective;
 ///
 /// Each strategy gets its target-speed and current-cap profiles re-optimised under the same race
 /// rules (the same pack, so the same energy budget) with the same search budget and seed.
-/// Writes gears.csv and one strategy file per row into DIR, and prints the table.
+/// Writes gears.csv and one strategy file per row into DIR, and prints the table, with each
+/// row's gap to the lower bound that holds any gear strategy.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML).
