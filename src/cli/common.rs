@@ -329,6 +329,11 @@ pub fn plot_convergence(
     Ok(())
 }
 
+/// An optional number as a CSV field: empty when there is none.
+pub fn csv_field(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| x.to_string())
+}
+
 /// Writes JSON (atomically).
 pub fn json(dir: &Path, name: &str, v: &impl serde::Serialize) -> anyhow::Result<()> {
     write_json(&dir.join(name), v)?;

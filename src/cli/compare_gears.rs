@@ -166,7 +166,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .iter()
             .map(|x| format!("{:.2}", x.lap_time_s))
             .collect();
-        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         csv.push_str(&format!(
             "{name},\"{description}\",{},{},{},{shifts},{},{},{},{}\n",
             o.outcome.feasible(),
@@ -174,8 +173,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             o.outcome.energy_wh(),
             times.join(";"),
             o.log.evaluations,
-            opt(bound_s),
-            opt(gap(o.outcome.total_time_s))
+            common::csv_field(bound_s),
+            common::csv_field(gap(o.outcome.total_time_s))
         ));
         write_atomic(
             &out.join(format!("{name}_strategy.toml")),

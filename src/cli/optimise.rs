@@ -315,11 +315,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    let resumed_bound = cached.is_some();
+    // The first session's bound time, when this session read its bound back.
+    let earlier_bound_s = cached.as_ref().map_or(0.0, |c| c.wall_s);
     let BoundCache {
         plain: bound,
         tightened,
-        wall_s: bound_wall_s,
+        ..
     } = match cached {
         Some(c) => c,
         None => {
@@ -349,10 +350,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     // A time budget is the whole run's, the bound's solves included: this session's time so far
     // (`t0`), and the first session's bound when it was read back.
-    let search_budget_s = settings.time_s.map(|s| {
-        let before = if resumed_bound { bound_wall_s } else { 0.0 };
-        (s - before - t0.elapsed().as_secs_f64()).max(0.0)
-    });
+    let search_budget_s = settings
+        .time_s
+        .map(|s| (s - earlier_bound_s - t0.elapsed().as_secs_f64()).max(0.0));
     let bar = Bar::new(settings.evals, settings.time_s, bound_s).started_at(t0);
     let shift = &sc.strategy.shift;
     let thresholds = format!(

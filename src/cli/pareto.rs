@@ -152,7 +152,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             (Some(b), Some(t)) => Some((t - b) / b),
             _ => None,
         };
-        let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
+        let opt = common::csv_field;
         csv.push_str(&format!(
             "{},{},{},{},{},{}\n",
             budget,
