@@ -19,7 +19,9 @@ use super::optimise::Objective;
 /// thresholds, per-section thresholds, and holding a low gear on the steepest climbs.
 ///
 /// Each strategy gets its target-speed and current-cap profiles re-optimised under the same race
-/// rules (the same pack, so the same energy budget) with the same search budget and seed.
+/// rules (the same pack, so the same energy budget) with the same search budget and seed, each
+/// search seeded with the lower bound's speed profile. At the default budget a row moves by a few
+/// seconds with --seed: give rows that lie close more --evals before ranking them.
 /// Writes gears.csv and one strategy file per row into DIR, and prints the table, with each
 /// row's gap to the lower bound that holds any gear strategy.
 #[derive(Debug, clap::Args)]
@@ -114,7 +116,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         common::DEFAULT_CAP_KNOTS,
         common::GLOBAL_SHIFT,
     );
-    let bound_s = common::race_bound(&sc, &rules, &bound_space)?.time_s();
+    let bound = common::race_bound(&sc, &rules, &bound_space)?;
+    let bound_s = bound.time_s();
     match bound_s {
         Some(b) => println!(
             "  lower bound for any gear strategy: {} ({b:.1} s, plain bound on a 10 m grid)",
@@ -144,7 +147,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             &paper,
             &settings,
             &bar,
-            common::Start::default(),
+            common::Start {
+                search_anyway: false,
+                bound: bound.solution.as_ref().filter(|_| bound_s.is_some()),
+            },
         )?;
         bar.finish();
         let o = match found {
