@@ -112,7 +112,7 @@ impl Progress for Bar {
         let best = log.best.as_ref().map_or(f64::NAN, |b| b.cost);
         let gap = self
             .bound_s
-            .map(|b| format!(" gap {:.2} %", 100.0 * (best - b) / b))
+            .map(|b| format!(" gap {:.2} %", 100.0 * evlap::opt::report::gap(best, b)))
             .unwrap_or_default();
         self.bar.set_message(format!(
             "{} {:.0} cand/s best {}{}{}",

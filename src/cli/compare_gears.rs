@@ -125,7 +125,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         None => println!("  lower bound: the bound's program did not solve"),
     }
-    let gap = |t: f64| bound_s.map(|b| (t - b) / b);
+    let gap = |t: f64| bound_s.map(|b| evlap::opt::report::gap(t, b));
     let mut csv = String::from(
         "strategy,description,feasible,race_time_s,energy_wh,shifts,attack_times_s,evaluations,bound_s,gap\n",
     );

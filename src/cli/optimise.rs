@@ -8,7 +8,7 @@ use evlap::io::Scenario;
 use evlap::io::results::{create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::opt::baseline::Baseline;
-use evlap::opt::report::{RaceFigures, format_target_table, mmss};
+use evlap::opt::report::{RaceFigures, format_target_table, gap, mmss};
 use evlap::opt::search::SearchSettings;
 use evlap::sim::race::RaceRules;
 use serde::{Deserialize, Serialize};
@@ -427,7 +427,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let summary = Summary {
         race: common::race_summary(&sc, settings.objective.name(), &outcome),
         bound_s,
-        gap: bound_s.map(|b| (outcome.total_time_s - b) / b),
+        gap: bound_s.map(|b| gap(outcome.total_time_s, b)),
         bound_plain_s: plain_s,
         bound_tightened_s: tightened.as_ref().map(|p| p.time_s),
         bound_tightened_grid_m: tightened.as_ref().map(|p| p.grid_step_m),
@@ -465,7 +465,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         println!(
             "  lower bound {} ({b:.1} s): gap {:.2} %",
             mmss(b),
-            100.0 * (outcome.total_time_s - b) / b
+            100.0 * gap(outcome.total_time_s, b)
         );
         if let (Some(plain), Some(p)) = (plain_s, &tightened) {
             println!(

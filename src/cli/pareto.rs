@@ -149,7 +149,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             },
         };
         let gap = match (bound_s, point.race_time_s) {
-            (Some(b), Some(t)) => Some((t - b) / b),
+            (Some(b), Some(t)) => Some(evlap::opt::report::gap(t, b)),
             _ => None,
         };
         let opt = common::csv_field;

@@ -125,7 +125,7 @@ impl ConvergencePlot<'_> {
             s.push_str(&format!(
                 "; lower bound {} ({b:.1} s), gap {:.2} %",
                 mmss(b),
-                100.0 * (last.best_cost_s - b) / b
+                100.0 * crate::opt::report::gap(last.best_cost_s, b)
             ));
         }
         s
