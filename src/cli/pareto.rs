@@ -13,7 +13,7 @@ use super::optimise::{Objective, Shifts};
 /// Race time against the energy budget.
 ///
 /// For each budget, the searches' best race that stays within it (and within the pack and the
-/// other race rules).
+/// other race rules), each search seeded with its budget's lower-bound speed profile.
 ///
 /// Writes pareto.csv (budget, the lower bound, the best race time found, its energy, whether it
 /// counts, the gap) into DIR and prints the front. Without --budgets-wh the budgets are 70, 80, 90 and 100 % of the energy the
@@ -132,7 +132,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             &bar,
             common::Start {
                 search_anyway: true,
-                bound: None,
+                bound: b.solution.as_ref().filter(|_| bound_s.is_some()),
             },
         )?;
         bar.finish();
