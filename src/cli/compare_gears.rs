@@ -20,8 +20,8 @@ use super::optimise::Objective;
 ///
 /// Each strategy gets its target-speed and current-cap profiles re-optimised under the same race
 /// rules (the same pack, so the same energy budget) with the same search budget and seed, each
-/// search seeded with the lower bound's speed profile. At the default budget a row moves by a few
-/// seconds with --seed: give rows that lie close more --evals before ranking them.
+/// search seeded with the lower bound's speed profile. A row still moves by a few seconds with
+/// --seed: rows closer than that are not ranked.
 /// Writes gears.csv and one strategy file per row into DIR, and prints the table, with each
 /// row's gap to the lower bound that holds any gear strategy.
 #[derive(Debug, clap::Args)]
@@ -31,8 +31,10 @@ pub struct Args {
     /// What to minimise.
     #[arg(long, value_enum, default_value_t = Objective::Race)]
     objective: Objective,
-    /// Evaluation budget per strategy.
-    #[arg(long, default_value_t = 4000)]
+    /// Evaluation budget per strategy. The default ranks kv40's rows the same for seeds 1, 2 and 3
+    /// (each row within 3 s across them, about a minute in all); at 4000 a row moved by up to
+    /// 16 s with the seed.
+    #[arg(long, default_value_t = 12000)]
     evals: u64,
     /// Seed.
     #[arg(long, default_value_t = 1)]
