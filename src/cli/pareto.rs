@@ -28,8 +28,10 @@ pub struct Args {
     /// What to minimise.
     #[arg(long, value_enum, default_value_t = Objective::Race)]
     objective: Objective,
-    /// Evaluation budget per energy budget.
-    #[arg(long, default_value_t = 4000)]
+    /// Evaluation budget per energy budget. The default gives kv40's front within 1.3 s for seeds
+    /// 1 and 2 (about two minutes in all); at 4000 a point moved by up to 32 s with the seed, and
+    /// the front was not always monotone.
+    #[arg(long, default_value_t = 12000)]
     evals: u64,
     /// Seed.
     #[arg(long, default_value_t = 1)]
