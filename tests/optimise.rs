@@ -99,23 +99,69 @@ fn same_seed_same_result_and_race_reproduces_it() {
     assert!(targets.lines().count() > 3 * 58);
 
     // `evlap race` with the written strategy reproduces the summary, to the last bit.
-    let r = tmp.path().join("race");
+    assert_race_reproduces(&a, &tmp.path().join("race"));
+}
+
+/// `evlap race` with the strategy `optimise` wrote into `run` reproduces every figure of its
+/// summary, to the last bit (the race writes into `out`).
+fn assert_race_reproduces(run: &Path, out: &Path) {
     let o = evlap()
         .args([
             "race",
             "scenarios/kv40-race.toml",
             "--strategy",
-            a.join("best_strategy.toml").to_str().unwrap(),
+            run.join("best_strategy.toml").to_str().unwrap(),
             "--out",
-            r.to_str().unwrap(),
+            out.to_str().unwrap(),
         ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let raced = summary(&r);
+    let (raced, s) = (summary(out), summary(run));
     for (k, v) in raced.as_object().unwrap() {
         assert_eq!(Some(v), s.get(k), "{k}");
     }
+}
+
+#[test]
+fn per_gear_thresholds_with_climb_sections_are_written_and_raced_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a");
+    let o = evlap()
+        .args([
+            "optimise",
+            "scenarios/kv40-race.toml",
+            "--shifts",
+            "per-gear-climbs",
+            "--bound-solves",
+            "0",
+            "--evals",
+            "400",
+            "--out",
+            a.to_str().unwrap(),
+        ])
+        .args(SMALL)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let file: toml::Value =
+        toml::from_str(&std::fs::read_to_string(a.join("best_strategy.toml")).unwrap()).unwrap();
+    let shift = &file["shift"];
+    // the three steepest climbs, each with its own rule, and a pair per gear outside them
+    assert_eq!(shift["sections"].as_array().unwrap().len(), 3);
+    let up: Vec<f64> = shift["up_rpm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_float().unwrap())
+        .collect();
+    assert_eq!(up.len(), 8);
+    assert!(
+        up.iter().any(|&u| u != up[0]),
+        "one pair for all gears: {up:?}"
+    );
+    assert!(summary(&a)["feasible"].as_bool().unwrap());
+    assert_race_reproduces(&a, &tmp.path().join("race"));
 }
 
 #[test]

@@ -164,16 +164,21 @@ pub fn default_space(
     }
 }
 
-/// Global thresholds between 1800 and 4000 rpm with a down/up ratio of 0.3–0.8.
+/// Range of the searched up thresholds, rpm.
+pub const SHIFT_UP_RPM: (f64, f64) = (1800.0, 4000.0);
+/// Range of the searched down/up threshold ratios.
+pub const SHIFT_DOWN_RATIO: (f64, f64) = (0.3, 0.8);
+
+/// Global thresholds in [`SHIFT_UP_RPM`] with a down/up ratio in [`SHIFT_DOWN_RATIO`].
 pub const GLOBAL_SHIFT: ShiftSpace = ShiftSpace::Global {
-    up_rpm: (1800.0, 4000.0),
-    down_ratio: (0.3, 0.8),
+    up_rpm: SHIFT_UP_RPM,
+    down_ratio: SHIFT_DOWN_RATIO,
 };
 
 /// Thresholds per gear in the same ranges as [`GLOBAL_SHIFT`].
 pub const PER_GEAR_SHIFT: ShiftSpace = ShiftSpace::PerGear {
-    up_rpm: (1800.0, 4000.0),
-    down_ratio: (0.3, 0.8),
+    up_rpm: SHIFT_UP_RPM,
+    down_ratio: SHIFT_DOWN_RATIO,
 };
 
 /// What `summary.json` of a race holds (optimise adds its search figures).

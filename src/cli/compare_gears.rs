@@ -60,7 +60,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     create_dir(&out)?;
     let climbs = sc.track.steepest_climbs(250.0, a.climbs);
     let paper = sc.strategy.shift.clone();
-    let (up, ratio) = ((1800.0, 4000.0), (0.3, 0.8));
+    let (up, ratio) = (common::SHIFT_UP_RPM, common::SHIFT_DOWN_RATIO);
     let cases: Vec<(&str, String, ShiftSpace)> = vec![
         (
             "paper",
@@ -87,6 +87,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 up_rpm: up,
                 down_ratio: ratio,
                 sections: climbs.clone(),
+                per_gear: false,
             },
         ),
         (

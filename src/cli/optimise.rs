@@ -86,8 +86,10 @@ pub struct Args {
     #[arg(long)]
     cap_knots: Option<usize>,
     /// Shift thresholds to search: a pair per gear (default; on kv40's race with 24 target and 12
-    /// cap knots 1441.2 s against 1455.8 s for one pair), or one up/down pair for all gears,
-    /// searched on a grid first.
+    /// cap knots 1441.2 s against 1455.8 s for one pair), one up/down pair for all gears
+    /// (searched on a grid first), or a pair per gear plus, on each of the three steepest 250 m
+    /// climbs, its own pair and highest gear (kv40's race at the default budget, seeds 1/2/3:
+    /// 1439.2/1438.9/1439.0 s against 1439.6/1440.6/1439.4 s per gear).
     #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
     shifts: Shifts,
     /// Solves that tighten the lower bound with the charge fast races must draw, on a 20 m grid
@@ -135,17 +137,31 @@ pub enum Shifts {
     Global,
     /// An up/down pair per gear.
     PerGear,
+    /// An up/down pair per gear, and on each of the three steepest 250 m climbs its own pair and
+    /// highest gear.
+    PerGearClimbs,
 }
 
 impl Shifts {
-    /// The shift space a search of this kind moves.
-    pub fn space(self) -> evlap::opt::strategy::ShiftSpace {
+    /// The shift space a search of this kind moves on `track`.
+    pub fn space(self, track: &evlap::model::track::Track) -> evlap::opt::strategy::ShiftSpace {
         match self {
             Shifts::Global => common::GLOBAL_SHIFT,
             Shifts::PerGear => common::PER_GEAR_SHIFT,
+            Shifts::PerGearClimbs => evlap::opt::strategy::ShiftSpace::Sections {
+                up_rpm: common::SHIFT_UP_RPM,
+                down_ratio: common::SHIFT_DOWN_RATIO,
+                sections: track.steepest_climbs(CLIMB_WINDOW_M, CLIMBS),
+                per_gear: true,
+            },
         }
     }
 }
+
+/// Length of a climb section of [`Shifts::PerGearClimbs`], m (as compare-gears' sections).
+const CLIMB_WINDOW_M: f64 = 250.0;
+/// Climbs of [`Shifts::PerGearClimbs`].
+const CLIMBS: usize = 3;
 
 /// The bound a run solved, kept in its checkpoint folder for `--resume` (bincode: it keeps
 /// every float, infinities included).
@@ -305,7 +321,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         rules.attacks,
         settings.target_knots,
         settings.cap_knots,
-        settings.shifts.space(),
+        settings.shifts.space(&sc.track),
     );
     // A resumed run reads the bound its first session solved (the same numbers: the solves are
     // deterministic), so it neither pays for them again nor loses them from its time budget.

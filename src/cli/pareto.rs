@@ -36,8 +36,8 @@ pub struct Args {
     /// Seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Shift thresholds to search, as in `evlap optimise`: a pair per gear (default) or one
-    /// pair for all gears.
+    /// Shift thresholds to search, as in `evlap optimise`: a pair per gear (default), one pair
+    /// for all gears, or a pair per gear with its own rules on the three steepest climbs.
     #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
     shifts: Shifts,
     /// Output folder (default: a new folder under results/).
@@ -80,7 +80,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         rules.attacks,
         common::DEFAULT_TARGET_KNOTS,
         common::DEFAULT_CAP_KNOTS,
-        a.shifts.space(),
+        a.shifts.space(&sc.track),
     );
     let budgets = if a.budgets_wh.is_empty() {
         // The unconstrained baseline's energy sets the scale.

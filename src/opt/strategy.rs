@@ -124,7 +124,8 @@ pub enum ShiftSpace {
         /// Section boundaries (start, end), m.
         sections: Vec<(f64, f64)>,
     },
-    /// Global thresholds plus, in each track section, its own thresholds and highest gear.
+    /// Global thresholds (or, with `per_gear`, a pair per gear) plus, in each track section, its
+    /// own thresholds and highest gear.
     Sections {
         /// Up threshold range, rpm.
         up_rpm: (f64, f64),
@@ -132,6 +133,8 @@ pub enum ShiftSpace {
         down_ratio: (f64, f64),
         /// Section boundaries (start, end), m.
         sections: Vec<(f64, f64)>,
+        /// Outside the sections, an up threshold and a ratio per gear rather than one pair.
+        per_gear: bool,
     },
 }
 
@@ -166,7 +169,9 @@ impl StrategySpace {
             ShiftSpace::Global { .. } => 2,
             ShiftSpace::PerGear { .. } => 2 * self.gears,
             ShiftSpace::HoldLowGear { sections, .. } => sections.len(),
-            ShiftSpace::Sections { sections, .. } => 2 + 3 * sections.len(),
+            ShiftSpace::Sections {
+                sections, per_gear, ..
+            } => 2 * if *per_gear { self.gears } else { 1 } + 3 * sections.len(),
         }
     }
 
@@ -223,9 +228,11 @@ impl StrategySpace {
                 up_rpm,
                 down_ratio,
                 sections,
+                per_gear,
             } => {
-                push(*up_rpm, 1);
-                push(*down_ratio, 1);
+                let n = if *per_gear { self.gears } else { 1 };
+                push(*up_rpm, n);
+                push(*down_ratio, n);
                 for _ in sections {
                     push(*up_rpm, 1);
                     push(*down_ratio, 1);
@@ -274,17 +281,7 @@ impl StrategySpace {
                 let v = take(2);
                 ThresholdShift::global(g, v[0], v[0] * v[1])
             }
-            ShiftSpace::PerGear { .. } => {
-                let up = take(g).to_vec();
-                let ratio = take(g);
-                ThresholdShift {
-                    base: Thresholds {
-                        down_rpm: up.iter().zip(ratio).map(|(u, r)| u * r).collect(),
-                        up_rpm: up,
-                    },
-                    sections: Vec::new(),
-                }
-            }
+            ShiftSpace::PerGear { .. } => per_gear_thresholds(take(g), take(g)),
             ShiftSpace::HoldLowGear { base, sections } => {
                 // The base's own sections (if any) give way to the searched ones.
                 let mut s = ThresholdShift {
@@ -304,9 +301,15 @@ impl StrategySpace {
                 }
                 s
             }
-            ShiftSpace::Sections { sections, .. } => {
-                let v = take(2);
-                let mut s = ThresholdShift::global(g, v[0], v[0] * v[1]);
+            ShiftSpace::Sections {
+                sections, per_gear, ..
+            } => {
+                let mut s = if *per_gear {
+                    per_gear_thresholds(take(g), take(g))
+                } else {
+                    let v = take(2);
+                    ThresholdShift::global(g, v[0], v[0] * v[1])
+                };
                 for &(start_m, end_m) in sections {
                     let w = take(3);
                     s.sections.push(ShiftSection {
@@ -374,8 +377,15 @@ impl StrategySpace {
                     x.push(g.map_or(self.gears as f64 + 0.5, |t| t.rule.max_gear as f64 + 1.5));
                 }
             }
-            ShiftSpace::Sections { sections, .. } => {
-                x.extend([s.shift.base.up_rpm[0], ratio(0)]);
+            ShiftSpace::Sections {
+                sections, per_gear, ..
+            } => {
+                if *per_gear {
+                    x.extend(&s.shift.base.up_rpm);
+                    x.extend((0..self.gears).map(ratio));
+                } else {
+                    x.extend([s.shift.base.up_rpm[0], ratio(0)]);
+                }
                 for &(a, b) in sections {
                     match s
                         .shift
@@ -449,6 +459,17 @@ impl StrategySpace {
     }
 }
 
+/// Thresholds per gear from each gear's up threshold (rpm) and down/up ratio, no sections.
+fn per_gear_thresholds(up_rpm: &[f64], down_ratio: &[f64]) -> ThresholdShift {
+    ThresholdShift {
+        base: Thresholds {
+            down_rpm: up_rpm.iter().zip(down_ratio).map(|(u, r)| u * r).collect(),
+            up_rpm: up_rpm.to_vec(),
+        },
+        sections: Vec::new(),
+    }
+}
+
 /// `n` knots evenly spaced over a lap of `lap_m`, the first at the line and the last at the end.
 pub fn even_knots(lap_m: f64, n: usize) -> Vec<f64> {
     let n = n.max(2);
@@ -496,6 +517,13 @@ mod tests {
                 up_rpm: (2000.0, 3800.0),
                 down_ratio: (0.3, 0.8),
                 sections: vec![(1250.0, 1500.0), (2750.0, 3000.0)],
+                per_gear: false,
+            },
+            ShiftSpace::Sections {
+                up_rpm: (2000.0, 3800.0),
+                down_ratio: (0.3, 0.8),
+                sections: vec![(1250.0, 1500.0), (2750.0, 3000.0)],
+                per_gear: true,
             },
         ] {
             let sp = space(shift);
