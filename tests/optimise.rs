@@ -27,6 +27,11 @@ const SMALL: [&str; 8] = [
 ];
 
 fn optimise(out: &Path, evals: &str) -> std::process::Output {
+    optimise_with(out, evals, &[])
+}
+
+/// [`optimise`] with `extra` options.
+fn optimise_with(out: &Path, evals: &str, extra: &[&str]) -> std::process::Output {
     evlap()
         .args([
             "optimise",
@@ -37,6 +42,7 @@ fn optimise(out: &Path, evals: &str) -> std::process::Output {
             out.to_str().unwrap(),
         ])
         .args(SMALL)
+        .args(extra)
         .output()
         .unwrap()
 }
@@ -127,22 +133,11 @@ fn assert_race_reproduces(run: &Path, out: &Path) {
 fn per_gear_thresholds_with_climb_sections_are_written_and_raced_back() {
     let tmp = tempfile::tempdir().unwrap();
     let a = tmp.path().join("a");
-    let o = evlap()
-        .args([
-            "optimise",
-            "scenarios/kv40-race.toml",
-            "--shifts",
-            "per-gear-climbs",
-            "--bound-solves",
-            "0",
-            "--evals",
-            "400",
-            "--out",
-            a.to_str().unwrap(),
-        ])
-        .args(SMALL)
-        .output()
-        .unwrap();
+    let o = optimise_with(
+        &a,
+        "400",
+        &["--shifts", "per-gear-climbs", "--bound-solves", "0"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let file: toml::Value =
         toml::from_str(&std::fs::read_to_string(a.join("best_strategy.toml")).unwrap()).unwrap();

@@ -164,6 +164,12 @@ pub fn default_space(
     }
 }
 
+/// Length of a climb section (the steepest stretches of this length), m: compare-gears' sections
+/// and those of `--shifts per-gear-climbs`.
+pub const CLIMB_WINDOW_M: f64 = 250.0;
+/// How many climbs are sections (compare-gears' default, `--shifts per-gear-climbs`).
+pub const CLIMBS: usize = 3;
+
 /// Range of the searched up thresholds, rpm.
 pub const SHIFT_UP_RPM: (f64, f64) = (1800.0, 4000.0);
 /// Range of the searched down/up threshold ratios.

@@ -40,7 +40,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Climbs treated as sections: how many (the steepest 250 m stretches).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = common::CLIMBS)]
     climbs: usize,
     /// Output folder (default: a new folder under results/).
     #[arg(long)]
@@ -58,7 +58,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| default_out_dir("compare-gears", &sc.file.name));
     create_dir(&out)?;
-    let climbs = sc.track.steepest_climbs(250.0, a.climbs);
+    let climbs = sc.track.steepest_climbs(common::CLIMB_WINDOW_M, a.climbs);
     let paper = sc.strategy.shift.clone();
     let (up, ratio) = (common::SHIFT_UP_RPM, common::SHIFT_DOWN_RATIO);
     let cases: Vec<(&str, String, ShiftSpace)> = vec![
@@ -152,7 +152,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             &bar,
             common::Start {
                 search_anyway: false,
-                bound: bound.solution.as_ref().filter(|_| bound_s.is_some()),
+                bound: bound.solution.as_ref(),
             },
         )?;
         bar.finish();

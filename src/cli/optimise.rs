@@ -151,17 +151,12 @@ impl Shifts {
             Shifts::PerGearClimbs => evlap::opt::strategy::ShiftSpace::Sections {
                 up_rpm: common::SHIFT_UP_RPM,
                 down_ratio: common::SHIFT_DOWN_RATIO,
-                sections: track.steepest_climbs(CLIMB_WINDOW_M, CLIMBS),
+                sections: track.steepest_climbs(common::CLIMB_WINDOW_M, common::CLIMBS),
                 per_gear: true,
             },
         }
     }
 }
-
-/// Length of a climb section of [`Shifts::PerGearClimbs`], m (as compare-gears' sections).
-const CLIMB_WINDOW_M: f64 = 250.0;
-/// Climbs of [`Shifts::PerGearClimbs`].
-const CLIMBS: usize = 3;
 
 /// The bound a run solved, kept in its checkpoint folder for `--resume` (bincode: it keeps
 /// every float, infinities included).
@@ -395,7 +390,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         &bar,
         common::Start {
             search_anyway: false,
-            bound: bound.solution.as_ref().filter(|_| bound_s.is_some()),
+            bound: bound.solution.as_ref(),
         },
     )?;
     bar.finish();

@@ -134,7 +134,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             &bar,
             common::Start {
                 search_anyway: true,
-                bound: b.solution.as_ref().filter(|_| bound_s.is_some()),
+                bound: b.solution.as_ref(),
             },
         )?;
         bar.finish();
