@@ -86,9 +86,10 @@ pub(crate) fn least_checkpoint_charge(
             ))
         }
         BoundStatus::Infeasible => Ok(None),
-        other => Err(BoundError::Solver(format!(
-            "least charge at checkpoint {c}: {other:?}"
-        ))),
+        status => Err(BoundError::Unsolved {
+            what: format!("least charge at checkpoint {c}"),
+            status,
+        }),
     }
 }
 

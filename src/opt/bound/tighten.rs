@@ -146,7 +146,7 @@ fn trial(
                 Ok(Some(q)) => cbox.lower_c[c] = cbox.lower_c[c].max(q),
                 Ok(None) => return Ok(Trial::Empty),
                 // A solve that did not finish gives no floor; the others still hold.
-                Err(BoundError::Solver(_)) => {}
+                Err(BoundError::Solver(_) | BoundError::Unsolved { .. }) => {}
                 Err(e) => return Err(e),
             }
         }
