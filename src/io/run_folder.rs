@@ -11,20 +11,14 @@
 //! without touching it. `--resume` checks it all first and refuses, with one line, a checkpoint
 //! of another scenario, other settings, another evlap or a damaged file.
 
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use super::error::InputError;
-use super::results::{WriteError, write_atomic, write_json};
+pub use crate::files::{MANIFEST_FILE, Manifest, checksum, write_checkpoint};
 
 /// The lock file's name inside a result folder.
 pub const LOCK_FILE: &str = ".evlap.lock";
-
-/// The manifest's name inside a checkpoint folder.
-pub const MANIFEST_FILE: &str = "manifest.json";
 
 /// An exclusive hold on a result folder, released when dropped (or when the process ends).
 #[derive(Debug)]
@@ -67,25 +61,6 @@ pub fn lock_folder(dir: &Path) -> Result<FolderLock, InputError> {
     Ok(FolderLock { _file: file, path })
 }
 
-/// What a run's checkpoints belong to, and the checksum of each file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Manifest {
-    /// The evlap that wrote them.
-    pub evlap_version: String,
-    /// CRC-32 of the scenario file and the tables it names, hex.
-    pub scenario_hash: String,
-    /// CRC-32 of the search settings (`run.json`), hex.
-    pub settings_hash: String,
-    /// CRC-32 of each checkpoint file by name, hex.
-    pub files: BTreeMap<String, String>,
-}
-
-/// CRC-32 of some bytes, as 8 hex digits.
-pub fn checksum(bytes: &[u8]) -> String {
-    format!("{:08x}", crc32fast::hash(bytes))
-}
-
 /// The content hash of a scenario: its text and the bytes of every table it names, in order.
 pub fn content_hash(text: &str, tables: &[PathBuf]) -> String {
     let mut h = crc32fast::Hasher::new();
@@ -98,16 +73,6 @@ pub fn content_hash(text: &str, tables: &[PathBuf]) -> String {
 }
 
 impl Manifest {
-    /// A manifest for a new run, without files yet.
-    pub fn new(scenario_hash: String, settings_hash: String) -> Self {
-        Self {
-            evlap_version: env!("CARGO_PKG_VERSION").to_string(),
-            scenario_hash,
-            settings_hash,
-            files: BTreeMap::new(),
-        }
-    }
-
     /// Reads `dir/manifest.json`.
     pub fn read(dir: &Path) -> Result<Self, InputError> {
         let path = dir.join(MANIFEST_FILE);
@@ -119,11 +84,6 @@ impl Manifest {
         })?;
         serde_json::from_str(&text)
             .map_err(|e| InputError::file(&path, format!("damaged ({e}): cannot resume from it")))
-    }
-
-    /// Writes it to `dir/manifest.json` (atomically).
-    pub fn write(&self, dir: &Path) -> Result<(), WriteError> {
-        write_json(&dir.join(MANIFEST_FILE), self)
     }
 
     /// Checks that the checkpoints in `dir` belong to this evlap, this scenario and these
@@ -176,22 +136,6 @@ impl Manifest {
         }
         Ok(())
     }
-}
-
-/// Writes a checkpoint file atomically and records its checksum in the folder's manifest (when
-/// the folder has one: a run without a manifest is not resumable anyway).
-pub fn write_checkpoint(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    write_atomic(path, bytes)?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    if let Ok(mut m) = Manifest::read(dir) {
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        m.files.insert(name, checksum(bytes));
-        m.write(dir)?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]

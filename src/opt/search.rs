@@ -89,7 +89,7 @@ where
         let mut log = self.log.lock().expect("log lock").clone();
         log.elapsed_before_s += self.started.elapsed().as_secs_f64();
         let bytes = bincode::serialize(&(solver, state, log))?;
-        crate::io::run_folder::write_checkpoint(&self.path, &bytes)?;
+        crate::files::write_checkpoint(&self.path, &bytes)?;
         Ok(())
     }
 
