@@ -261,7 +261,7 @@ fn assert_laps_above_bound(name: &str, targets_kmh: &[f64], grid_m: f64) {
         );
         let mut tight = free.clone();
         tight.energy_budget_j = Some(s.energy_wh * 3600.0);
-        tight.reserve_soc = s.soc_end;
+        tight.soc_reserve = s.soc_end;
         let r = bound(&sc.car, &sc.track, &tight).unwrap();
         let t = solved(&r).total_time_s;
         eprintln!(
@@ -320,7 +320,7 @@ fn bound_is_below_simulated_races() {
         let energy: f64 = runs.iter().map(|r| r.summary.energy_wh).sum();
         let mut tight = s.clone();
         tight.energy_budget_j = Some(energy * 3600.0);
-        tight.reserve_soc = runs[2].summary.soc_end;
+        tight.soc_reserve = runs[2].summary.soc_end;
         let r = bound(&sc.car, &sc.track, &tight).unwrap();
         let b = solved(&r);
         eprintln!(
@@ -507,9 +507,9 @@ fn bad_settings_are_errors_not_outcomes() {
             },
         ),
         (
-            "reserve_soc",
+            "soc_reserve",
             BoundSettings {
-                reserve_soc: 1.0,
+                soc_reserve: 1.0,
                 ..base.clone()
             },
         ),
@@ -646,7 +646,7 @@ fn bound_command_prints_and_writes_only_with_out() {
     let rules: serde_json::Value = serde_json::from_str(&run(&["--json", "--rules"])).unwrap();
     let st = &rules["settings"];
     assert_eq!(st["attacks"], 3);
-    assert_eq!(st["reserve_soc"], 0.05);
+    assert_eq!(st["soc_reserve"], 0.05);
     assert_eq!(st["breaker_heat_margin"], 0.9);
     assert_eq!(st["rest_s"], 600.0);
     assert!((st["battery_current_cap_a"].as_f64().unwrap() - 8.0 * 1.15).abs() < 1e-9);
@@ -844,7 +844,7 @@ fn bound_is_below_races_run_down_close_to_the_cut_off() {
     let mut s = BoundSettings::for_race(&sc.car, &sc.sim, &rules, 6.5, 0.0);
     let free = solved(&bound(&sc.car, &sc.track, &s).unwrap()).total_time_s;
     s.energy_budget_j = Some(e * 3600.0);
-    s.reserve_soc = soc;
+    s.soc_reserve = soc;
     let tight = solved(&bound(&sc.car, &sc.track, &s).unwrap()).total_time_s;
     eprintln!(
         "race {t:.1} s, {e:.2} Wh, SOC → {soc:.3}, peak {peak:.2} A; bound {tight:.1} s on its budget, {free:.1} s free"

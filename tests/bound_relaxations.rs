@@ -182,7 +182,7 @@ fn cutoff_lines_lie_above_the_current_the_pack_gives_at_the_cut_off_and_touch_it
     let bat = &sc.car.battery;
     // The race's reserve, so that the allowance ends where the cut-off current is small.
     let mut s = common::lap_settings(&sc);
-    s.reserve_soc = 0.05;
+    s.soc_reserve = 0.05;
     let rc = RelaxedCar::new(&sc.car, &s).unwrap();
     // kv40's controller cuts back at 40.2 V, above the 40.0 V cut-off: no step's current
     // takes the pack below the cutback.

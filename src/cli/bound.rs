@@ -28,8 +28,8 @@ pub struct Args {
     #[arg(long)]
     budget_wh: Option<f64>,
     /// SOC the race must end above (default 0, or the race rules' reserve with --rules).
-    #[arg(long)]
-    reserve_soc: Option<f64>,
+    #[arg(long, alias = "reserve-soc")]
+    soc_reserve: Option<f64>,
     /// Battery-current cap, A (default: the controller's battery-current limit, or with --rules
     /// the largest cap `evlap optimise` searches). Must be at least the largest cap of any
     /// strategy the bound is compared with.
@@ -99,12 +99,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         let mut s = super::common::lap_bound_settings(&sc);
         s.attacks = attacks;
-        s.reserve_soc = 0.0;
+        s.soc_reserve = 0.0;
         s
     };
     s.grid_step_m = a.grid_m;
-    if let Some(r) = a.reserve_soc {
-        s.reserve_soc = r;
+    if let Some(r) = a.soc_reserve {
+        s.soc_reserve = r;
     }
     s.cornering = !a.no_cornering;
     if let Some(wh) = a.budget_wh {
@@ -257,7 +257,7 @@ fn text(sc: &Scenario, p: &BoundProblem, r: &BoundResult) -> String {
         sol.charge_c / 3600.0,
         r.charge_budget_c / 3600.0,
         s.initial_soc,
-        s.reserve_soc,
+        s.soc_reserve,
         if sol.charge_budget_binds {
             "binds"
         } else {

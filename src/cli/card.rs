@@ -176,7 +176,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             println!(
                 "  after attack {}, SOC {:.3} (plan − {:.3}): {:+.1} s{}",
                 m.after_attack,
-                c.start_soc,
+                c.soc_start,
                 c.soc_deficit,
                 m.loss_s(c),
                 if c.feasible { "" } else { " (does not count)" }

@@ -126,7 +126,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let lap = &outcome.attacks[0];
     println!(
         "{} — dynamic programme, one standing attack from SOC {:.3}",
-        sc.file.name, s.start_soc
+        sc.file.name, s.soc_start
     );
     println!(
         "  grid {} m × {} m/s ({} speeds, {} controls), cap {} A",

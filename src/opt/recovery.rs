@@ -79,7 +79,7 @@ pub struct RecoveryCase {
     /// SOC below the plan at the marker.
     pub soc_deficit: f64,
     /// SOC at the marker.
-    pub start_soc: f64,
+    pub soc_start: f64,
     /// What to change, per attack left.
     pub changes: Vec<AttackChange>,
     /// Time of the attacks left, re-optimised, s.
@@ -359,7 +359,7 @@ impl Rest<'_> {
         };
         Ok(RecoveryCase {
             soc_deficit,
-            start_soc: from.soc,
+            soc_start: from.soc,
             changes,
             rest_time_s: best_o.total_time_s,
             feasible: best_o.feasible(),

@@ -261,7 +261,7 @@ pub fn build_card(
                 page.recovery.push(RecoveryRule {
                     after_attack: k,
                     soc_deficit: c.soc_deficit,
-                    start_soc: c.start_soc,
+                    start_soc: c.soc_start,
                     words: ch.iter().map(|x| x.words(corners, lap)).collect(),
                     changes: ch,
                     rule_cost_s: c.rest_time_s - m.planned_rest_time_s,

@@ -95,7 +95,7 @@ pub struct RelaxedCar {
     /// SOC at the start of the first attack.
     pub initial_soc: f64,
     /// SOC the race must end above.
-    pub reserve_soc: f64,
+    pub soc_reserve: f64,
     /// Charge available between the initial and the reserve SOC, C.
     pub charge_available_c: f64,
     /// OCV integral over the allowed SOC range: the terminal energy no race can exceed, J.
@@ -112,7 +112,7 @@ pub struct RelaxedCar {
     /// `(N_p I_rated)²`: battery amperes squared per unit of the breaker's `k²`, A².
     pub breaker_string_a2: f64,
     /// Largest heat `θ₁ + θ₂` a counted race reaches: the margin × `k_u²`, in units of `k²`.
-    pub breaker_heat_max: f64,
+    pub max_breaker_heat_k2: f64,
     /// Share `a` of the heating on the fast node.
     pub breaker_fast_share: f64,
     /// Time constants `(τ₁, τ₂)` of the fast and the slow node, s.
@@ -167,7 +167,7 @@ impl RelaxedCar {
                 }
             })
             .collect();
-        let (soc0, soc_r) = (settings.initial_soc, settings.reserve_soc);
+        let (soc0, soc_r) = (settings.initial_soc, settings.soc_reserve);
         let bat = &car.battery;
         let ocv_nodes = nodes_in(bat.cell_ocv_v.axis().points(), soc_r, soc0);
         let r_nodes = nodes_in(bat.cell_resistance_ohm.axis().points(), soc_r, soc0);
@@ -236,7 +236,7 @@ impl RelaxedCar {
             battery_power_max_w: ocv_max_v * cap - resistance_min_ohm * cap * cap,
             capacity_c,
             initial_soc: soc0,
-            reserve_soc: soc_r,
+            soc_reserve: soc_r,
             charge_available_c: capacity_c * (soc0 - soc_r),
             energy_available_j,
             ocv_envelope,
@@ -247,7 +247,7 @@ impl RelaxedCar {
             cutoff_voltage_v: cutoff_v,
             current_cap_setting_a: settings.battery_current_cap_a,
             breaker_string_a2: string_a2,
-            breaker_heat_max: settings.breaker_heat_margin * b.trip_threshold(),
+            max_breaker_heat_k2: settings.breaker_heat_margin * b.trip_threshold(),
             breaker_fast_share: b.fast_share,
             breaker_time_constants_s: (b.fast_time_constant_s, b.slow_time_constant_s),
             breaker_initial: (st.fast, st.slow),
@@ -296,8 +296,8 @@ impl RelaxedCar {
     /// The most favourable battery for SOC between `soc_min` and `soc_max` (and above the
     /// reserve): the largest OCV and the least resistance over that range.
     pub fn battery_between(&self, soc_min: f64, soc_max: f64) -> BatteryLimits {
-        let soc_max = soc_max.clamp(self.reserve_soc, self.initial_soc);
-        let soc_min = soc_min.clamp(self.reserve_soc, soc_max);
+        let soc_max = soc_max.clamp(self.soc_reserve, self.initial_soc);
+        let soc_min = soc_min.clamp(self.soc_reserve, soc_max);
         let ocv_v = self.ocv_hat_v(soc_max);
         let resistance_ohm = self
             .resistance_nodes

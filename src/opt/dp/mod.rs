@@ -35,7 +35,7 @@ pub struct DpSettings {
     /// Speed at the start, m/s (0: standing).
     pub start_speed_mps: f64,
     /// SOC at the start, 0–1.
-    pub start_soc: f64,
+    pub soc_start: f64,
     /// Top of the speed grid, m/s, where the track has no cornering envelope.
     pub max_speed_mps: f64,
     /// Largest number of SOC iterations (backward and forward passes).
@@ -46,15 +46,15 @@ pub struct DpSettings {
 
 impl DpSettings {
     /// Defaults for a car: 2 m stages, 0.1 m/s speed step, 20 current levels, the controller's
-    /// battery-current limit, a standing start at `start_soc`, the simulator's step `dt_s`.
-    pub fn new(car: &crate::model::Car, start_soc: f64, dt_s: f64) -> Self {
+    /// battery-current limit, a standing start at `soc_start`, the simulator's step `dt_s`.
+    pub fn new(car: &crate::model::Car, soc_start: f64, dt_s: f64) -> Self {
         Self {
             stage_m: 2.0,
             speed_step_mps: 0.1,
             levels: 20,
             cap_a: car.controller.battery_current_limit_a,
             start_speed_mps: 0.0,
-            start_soc,
+            soc_start,
             max_speed_mps: 30.0,
             max_iterations: 6,
             dt_s,

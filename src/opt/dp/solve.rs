@@ -251,7 +251,7 @@ impl Problem<'_> {
         let n = self.nodes.len() - 1;
         let len = self.grid.len;
         let per_c = self.lane.soc_per_coulomb;
-        let (mut v, mut soc, mut t) = (s.start_speed_mps, s.start_soc, 0.0);
+        let (mut v, mut soc, mut t) = (s.start_speed_mps, s.soc_start, 0.0);
         let (mut charge, mut energy) = (0.0, 0.0);
         let mut stages = Vec::with_capacity(n);
         for k in 0..n {
@@ -314,7 +314,7 @@ pub fn solve_lap(car: &Car, track: &Track, s: &DpSettings) -> Result<DpSolution,
     if s.levels == 0
         || s.cap_a.is_nan()
         || s.cap_a < 0.0
-        || !(s.start_soc > 0.0 && s.start_soc <= 1.0)
+        || !(s.soc_start > 0.0 && s.soc_start <= 1.0)
     {
         return Err(DpError::Settings(
             "needs levels ≥ 1, a cap ≥ 0 A and a start SOC in (0, 1]".into(),
@@ -354,7 +354,7 @@ pub fn solve_lap(car: &Car, track: &Track, s: &DpSettings) -> Result<DpSolution,
         dt_s: s.dt_s,
     };
     let n = p.nodes.len() - 1;
-    let mut soc = vec![s.start_soc; n];
+    let mut soc = vec![s.soc_start; n];
     let mut times = Vec::new();
     let mut last: Option<DpSolution> = None;
     for _ in 0..s.max_iterations.max(1) {
