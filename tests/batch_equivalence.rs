@@ -240,7 +240,7 @@ fn non_finite_states_end_the_lap_on_both_paths() {
             assert!(v.is_finite(), "lane {i}: {s:?}");
         }
         assert!(s.soc_end >= 0.0, "lane {i}: {s:?}");
-        let csv = evlap::io::results::trace_csv(&scalar.trace);
+        let csv = evlap::io::results::trace_csv(&scalar.trace).unwrap();
         assert!(
             !csv.contains("NaN") && !csv.contains("inf"),
             "lane {i}: the trace holds a non-finite value"

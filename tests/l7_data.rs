@@ -32,7 +32,7 @@ fn map_axes() -> (Vec<f64>, Vec<f64>) {
 #[test]
 fn shipped_efficiency_map_is_the_documented_loss_model() {
     let (t, n) = map_axes();
-    let text = efficiency_map_csv(&LOSS, &t, &n, MAP_PROVENANCE);
+    let text = efficiency_map_csv(&LOSS, &t, &n, MAP_PROVENANCE).unwrap();
     let path = common::root().join("scenarios/data/pmsm_15kw_efficiency_representative.csv");
     if std::env::var_os("EVLAP_BLESS").is_some() {
         std::fs::write(&path, &text).unwrap();

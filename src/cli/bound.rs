@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use evlap::io::results::CsvText;
 use evlap::io::{InputError, Scenario, results};
 use evlap::opt::bound::{BoundProblem, BoundResult, BoundSettings};
 use serde::Serialize;
@@ -176,7 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(dir) = &a.out {
         results::create_dir(dir)?;
         results::write_json(&dir.join("bound.json"), &rep)?;
-        results::write_atomic(&dir.join("bound_profile.csv"), profile_csv(&r).as_bytes())
+        results::write_atomic(&dir.join("bound_profile.csv"), profile_csv(&r)?.as_bytes())
             .context("writing the bound's speed profile")?;
         if !a.json {
             println!("  wrote {}", dir.display());
@@ -289,14 +290,19 @@ fn text(sc: &Scenario, p: &BoundProblem, r: &BoundResult) -> String {
     o
 }
 
-fn profile_csv(r: &BoundResult) -> String {
-    let mut o = String::from("attack,distance_m,speed_mps,speed_kmh\n");
+fn profile_csv(r: &BoundResult) -> Result<String, csv::Error> {
+    let mut o = CsvText::new(["attack", "distance_m", "speed_mps", "speed_kmh"])?;
     if let Some(sol) = &r.solution {
         for (i, at) in sol.attacks.iter().enumerate() {
             for (x, v) in sol.nodes_m.iter().zip(&at.node_speed_mps) {
-                let _ = writeln!(o, "{},{},{},{}", i + 1, x, v, v * 3.6);
+                o.row([
+                    (i + 1).to_string(),
+                    x.to_string(),
+                    v.to_string(),
+                    (v * 3.6).to_string(),
+                ])?;
             }
         }
     }
-    o
+    o.finish()
 }

@@ -443,7 +443,7 @@ fn write_residuals(
             &vlog,
             &r.battery_voltage_v,
         ],
-    );
+    )?;
     let path = a.out.join(format!("residuals_{stem}.csv"));
     results::write_atomic(&path, csv.as_bytes())?;
     if let Some(format) = a.plots.format() {

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use evlap::io::Scenario;
-use evlap::io::results::{create_dir, default_out_dir, write_atomic};
+use evlap::io::results::{CsvText, create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::opt::pipeline::{Optimisation, Start, optimise};
 use evlap::opt::search::SearchSettings;
@@ -131,9 +131,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None => println!("  lower bound: the bound's program did not solve"),
     }
     let gap = |t: f64| bound_s.map(|b| evlap::report::format::gap(t, b));
-    let mut csv = String::from(
-        "strategy,description,feasible,race_time_s,energy_wh,shifts,attack_times_s,evaluations,bound_s,gap\n",
-    );
+    let mut csv = CsvText::new([
+        "strategy",
+        "description",
+        "feasible",
+        "race_time_s",
+        "energy_wh",
+        "shifts",
+        "attack_times_s",
+        "evaluations",
+        "bound_s",
+        "gap",
+    ])?;
     let mut table = Vec::new();
     for (name, description, shift_space) in cases {
         let space = common::default_space(
@@ -174,16 +183,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .iter()
             .map(|x| format!("{:.2}", x.lap_time_s))
             .collect();
-        csv.push_str(&format!(
-            "{name},\"{description}\",{},{},{},{shifts},{},{},{},{}\n",
-            o.outcome.feasible(),
-            o.outcome.total_time_s,
-            o.outcome.energy_wh(),
+        csv.row([
+            name.to_string(),
+            description.to_string(),
+            o.outcome.feasible().to_string(),
+            o.outcome.total_time_s.to_string(),
+            o.outcome.energy_wh().to_string(),
+            shifts.to_string(),
             times.join(";"),
-            o.log.evaluations,
+            o.log.evaluations.to_string(),
             common::csv_field(bound_s),
-            common::csv_field(gap(o.outcome.total_time_s))
-        ));
+            common::csv_field(gap(o.outcome.total_time_s)),
+        ])?;
         write_atomic(
             &out.join(format!("{name}_strategy.toml")),
             strategy_toml(&o.strategy, &format!("evlap compare-gears: {description}")).as_bytes(),
@@ -201,7 +212,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
         table.push((name, description, o));
     }
-    write_atomic(&out.join("gears.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("gears.csv"), csv.finish()?.as_bytes())?;
     if let Some(format) = a.plots.format() {
         let rows: Vec<evlap::plot::compare::GearRow> = table
             .iter()

@@ -86,7 +86,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (names, cols): (Vec<&str>, Vec<&[f64]>) = run.trace.columns().into_iter().unzip();
     results::write_atomic(
         &out.join("trace.csv"),
-        results::columns_csv(&names, &cols).as_bytes(),
+        results::columns_csv(&names, &cols)?.as_bytes(),
     )?;
     let s = run.summary;
     let summary = Summary {

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use evlap::io::results::{create_dir, write_json};
+use evlap::io::results::{CsvText, create_dir, write_json};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario};
 use evlap::opt::dp::export::{ExportSettings, to_strategy};
@@ -170,23 +170,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             out.join("dp_strategy.toml"),
             strategy_toml(&strategy, &note),
         )?;
-        let mut csv = String::from(
-            "distance_m,speed_mps,time_s,soc,gear,demand_a,battery_current_a,battery_voltage_v\n",
-        );
+        let mut csv = CsvText::new([
+            "distance_m",
+            "speed_mps",
+            "time_s",
+            "soc",
+            "gear",
+            "demand_a",
+            "battery_current_a",
+            "battery_voltage_v",
+        ])?;
         for st in &sol.stages {
-            csv.push_str(&format!(
-                "{},{},{},{},{},{},{},{}\n",
-                st.distance_m,
-                st.speed_mps,
-                st.time_s,
-                st.soc,
-                st.gear.map_or(0, |g| g + 1),
-                st.demand_a,
-                st.battery_current_a,
-                st.battery_voltage_v
-            ));
+            csv.row([
+                st.distance_m.to_string(),
+                st.speed_mps.to_string(),
+                st.time_s.to_string(),
+                st.soc.to_string(),
+                st.gear.map_or(0, |g| g + 1).to_string(),
+                st.demand_a.to_string(),
+                st.battery_current_a.to_string(),
+                st.battery_voltage_v.to_string(),
+            ])?;
         }
-        std::fs::write(out.join("dp_profile.csv"), csv)?;
+        std::fs::write(out.join("dp_profile.csv"), csv.finish()?)?;
         write_json(
             &out.join("dp.json"),
             &Summary {

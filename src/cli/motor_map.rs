@@ -90,7 +90,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "{}\nElectrical constants for the scenario: K_e = {} V s/rad, R_a = {} ohm.",
         a.provenance, a.ke_vs_per_rad, a.ra_ohm
     );
-    let text = tables::motor_map_csv(&model, &currents, &speeds, &provenance);
+    let text = tables::motor_map_csv(&model, &currents, &speeds, &provenance)?;
     results::write_atomic(&a.out, text.as_bytes())?;
     println!(
         "wrote {} ({} currents × {} speeds)",

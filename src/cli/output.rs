@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use evlap::io::Scenario;
-use evlap::io::results::{trace_csv, write_atomic, write_json};
+use evlap::io::results::{CsvText, trace_csv, write_atomic, write_json};
 use evlap::plot::convergence::read_convergence_csv;
 use evlap::plot::lap::LapPlot;
 use evlap::plot::{self, ImageFormat};
@@ -37,30 +37,31 @@ pub fn write_race_files(
     for (a, r) in runs.iter().enumerate() {
         write_atomic(
             &dir.join(format!("attack{}_trace.csv", a + 1)),
-            trace_csv(&r.trace).as_bytes(),
+            trace_csv(&r.trace)?.as_bytes(),
         )?;
     }
     let rows = target_table(&sc.track, runs, 100.0);
-    let mut csv = String::from(
-        "attack,distance_m,corner,target_speed_kmh,speed_kmh,gear,battery_current_a\n",
-    );
+    let mut csv = CsvText::new([
+        "attack",
+        "distance_m",
+        "corner",
+        "target_speed_kmh",
+        "speed_kmh",
+        "gear",
+        "battery_current_a",
+    ])?;
     for r in &rows {
-        csv.push_str(&format!(
-            "{},{},{},{:.1},{:.1},{},{:.2}\n",
-            r.attack,
-            r.distance_m,
-            if r.corner.contains(',') {
-                format!("\"{}\"", r.corner)
-            } else {
-                r.corner.clone()
-            },
-            r.target_speed_kmh,
-            r.speed_kmh,
-            r.gear,
-            r.battery_current_a
-        ));
+        csv.row([
+            r.attack.to_string(),
+            r.distance_m.to_string(),
+            r.corner.clone(),
+            format!("{:.1}", r.target_speed_kmh),
+            format!("{:.1}", r.speed_kmh),
+            r.gear.to_string(),
+            format!("{:.2}", r.battery_current_a),
+        ])?;
     }
-    write_atomic(&dir.join("targets.csv"), csv.as_bytes())?;
+    write_atomic(&dir.join("targets.csv"), csv.finish()?.as_bytes())?;
     write_atomic(&dir.join("scenario.toml"), sc.text.as_bytes()).context("copying the scenario")?;
     Ok(rows)
 }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use evlap::io::Scenario;
-use evlap::io::results::{create_dir, default_out_dir, write_atomic};
+use evlap::io::results::{CsvText, create_dir, default_out_dir, write_atomic};
 use evlap::opt::baseline::Tuned;
 use evlap::opt::pipeline::{Optimisation, Start, optimise};
 use evlap::opt::search::SearchSettings;
@@ -121,7 +121,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let budgets_j: Vec<f64> = budgets.iter().map(|wh| wh * 3600.0).collect();
     let bounds = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &bound_settings)?
         .solve_budgets(&budgets_j)?;
-    let mut csv = String::from("budget_wh,bound_s,race_time_s,energy_wh,feasible,gap\n");
+    let mut csv = CsvText::new([
+        "budget_wh",
+        "bound_s",
+        "race_time_s",
+        "energy_wh",
+        "feasible",
+        "gap",
+    ])?;
     let mut front = Vec::new();
     for (&budget, b) in budgets.iter().zip(&bounds) {
         let bound_s = b.time_s();
@@ -155,15 +162,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             _ => None,
         };
         let opt = common::csv_field;
-        csv.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            budget,
+        csv.row([
+            budget.to_string(),
             opt(bound_s),
             opt(point.race_time_s),
             opt(point.energy_wh),
-            point.race_time_s.is_some(),
-            opt(gap)
-        ));
+            point.race_time_s.is_some().to_string(),
+            opt(gap),
+        ])?;
         println!(
             "  {:>7.1} Wh: bound {:>9}   search {}",
             budget,
@@ -175,7 +181,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
         front.push(point);
     }
-    write_atomic(&out.join("pareto.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("pareto.csv"), csv.finish()?.as_bytes())?;
     if let Some(format) = a.plots.format() {
         let bound_points: Vec<(f64, f64)> = budgets
             .iter()

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use evlap::io::Scenario;
-use evlap::io::results::{create_dir, default_out_dir, write_atomic};
+use evlap::io::results::{CsvText, create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::{load_strategy, strategy_toml};
 use evlap::opt::objective::{Progress, RunLog};
 use evlap::opt::pipeline::{Optimisation, Start, optimise};
@@ -204,24 +204,37 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
 
     // CSV, in the parameters' order.
-    let mut csv = String::from(
-        "parameter,value,unit,fixed_step,fixed_minus_s,fixed_plus_s,fixed_counts,fixed_per_unit_s,fixed_per_percent_s,reoptimised_step,reoptimised_minus_s,reoptimised_plus_s,reoptimised_counts,reoptimised_per_unit_s,reoptimised_per_percent_s\n",
-    );
+    let mut csv = CsvText::new([
+        "parameter",
+        "value",
+        "unit",
+        "fixed_step",
+        "fixed_minus_s",
+        "fixed_plus_s",
+        "fixed_counts",
+        "fixed_per_unit_s",
+        "fixed_per_percent_s",
+        "reoptimised_step",
+        "reoptimised_minus_s",
+        "reoptimised_plus_s",
+        "reoptimised_counts",
+        "reoptimised_per_unit_s",
+        "reoptimised_per_percent_s",
+    ])?;
     for (i, &p) in params.iter().enumerate() {
         let f = &fixed[i];
         let r = reopt.as_ref().map(|v| v[i]);
         let opt = |g: fn(&Derivative) -> String| r.as_ref().map_or(String::new(), g);
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            p.name(),
-            p.value(&sc.car),
-            p.unit().1,
-            a.step,
-            f.minus.time_s,
-            f.plus.time_s,
-            f.counts(),
-            f.per_unit_s,
-            f.per_percent_s,
+        csv.row([
+            p.name().to_string(),
+            p.value(&sc.car).to_string(),
+            p.unit().1.to_string(),
+            a.step.to_string(),
+            f.minus.time_s.to_string(),
+            f.plus.time_s.to_string(),
+            f.counts().to_string(),
+            f.per_unit_s.to_string(),
+            f.per_percent_s.to_string(),
             if r.is_some() {
                 a.reoptimise_step.to_string()
             } else {
@@ -232,9 +245,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             opt(|d| d.counts().to_string()),
             opt(|d| d.per_unit_s.to_string()),
             opt(|d| d.per_percent_s.to_string()),
-        ));
+        ])?;
     }
-    write_atomic(&out.join("sensitivity.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("sensitivity.csv"), csv.finish()?.as_bytes())?;
 
     // Sorted by the size of the plan-fixed gain per 1 %.
     let mut order: Vec<usize> = (0..params.len()).collect();

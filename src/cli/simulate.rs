@@ -163,7 +163,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     results::create_dir(&out)?;
     results::write_atomic(
         &out.join("trace.csv"),
-        results::trace_csv(&run.trace).as_bytes(),
+        results::trace_csv(&run.trace)?.as_bytes(),
     )?;
     let sum = summary(&scenario, &run, wall);
     results::write_json(&out.join("summary.json"), &sum)?;

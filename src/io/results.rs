@@ -113,7 +113,7 @@ pub fn trace_columns(trace: &Trace) -> [std::borrow::Cow<'_, [f64]>; 20] {
 }
 
 /// The trace as CSV text (columns named with their units).
-pub fn trace_csv(trace: &Trace) -> String {
+pub fn trace_csv(trace: &Trace) -> Result<String, csv::Error> {
     let columns = trace_columns(trace);
     let refs: Vec<&[f64]> = columns.iter().map(|c| &c[..]).collect();
     columns_csv(&TRACE_COLUMNS, &refs)
@@ -121,27 +121,80 @@ pub fn trace_csv(trace: &Trace) -> String {
 
 /// CSV text from named columns of equal length: a header line, then one row per index.
 /// Numbers are printed with `Display`, the shortest text that reads back to the same `f64`.
-pub fn columns_csv(names: &[&str], columns: &[&[f64]]) -> String {
+pub fn columns_csv(names: &[&str], columns: &[&[f64]]) -> Result<String, csv::Error> {
     debug_assert_eq!(names.len(), columns.len());
     let rows = columns.first().map_or(0, |c| c.len());
-    let mut out = String::with_capacity(rows * columns.len() * 12 + 64);
-    out.push_str(&names.join(","));
-    out.push('\n');
+    let mut out = CsvText::new(names)?;
     for i in 0..rows {
-        for (j, col) in columns.iter().enumerate() {
-            if j > 0 {
-                out.push(',');
-            }
-            out.push_str(&col[i].to_string());
-        }
-        out.push('\n');
+        out.row(columns.iter().map(|col| col[i].to_string()))?;
     }
-    out
+    out.finish()
+}
+
+/// CSV text written with the `csv` crate: records of already formatted fields, each quoted
+/// only where RFC 4180 needs it (a comma, a quote or a line break in it), lines ending in `\n`.
+/// Every record must have as many fields as the first.
+pub struct CsvText(csv::Writer<Vec<u8>>);
+
+impl CsvText {
+    /// A text that starts with the header `names`.
+    pub fn new<I, T>(names: I) -> Result<Self, csv::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        Self::with_preamble("", names)
+    }
+
+    /// A text that starts with `preamble` as it is (e.g. `# ` comment lines), then the header.
+    pub fn with_preamble<I, T>(preamble: &str, names: I) -> Result<Self, csv::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        let mut w = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(preamble.as_bytes().to_vec());
+        w.write_record(names)?;
+        Ok(Self(w))
+    }
+
+    /// Appends one record.
+    pub fn row<I, T>(&mut self, fields: I) -> Result<(), csv::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.0.write_record(fields)
+    }
+
+    /// The text.
+    pub fn finish(self) -> Result<String, csv::Error> {
+        let bytes = self
+            .0
+            .into_inner()
+            .map_err(|e| csv::Error::from(e.into_error()))?;
+        // Every field came in as UTF-8 and the writer adds only ASCII.
+        Ok(String::from_utf8_lossy(&bytes).into_owned())
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn csv_text_quotes_only_where_it_must() {
+        let mut t = CsvText::with_preamble("# made by a test\n", ["name", "note"]).unwrap();
+        t.row(["T1", "plain"]).unwrap();
+        t.row(["Degner 1, 2", "say \"hi\""]).unwrap();
+        assert_eq!(
+            t.finish().unwrap(),
+            "# made by a test\nname,note\nT1,plain\n\"Degner 1, 2\",\"say \"\"hi\"\"\"\n"
+        );
+        let mut t = CsvText::new(["a", "b"]).unwrap();
+        assert!(t.row(["1"]).is_err(), "a short record is refused");
+    }
 
     #[test]
     fn civil_dates() {

@@ -147,7 +147,7 @@ pub fn efficiency_map_csv(
     torques_nm: &[f64],
     speeds_rpm: &[f64],
     provenance: &str,
-) -> String {
+) -> Result<String, csv::Error> {
     let comments = format!(
         "{provenance}\nGenerated from P_loss = k_c T^2 + k_i w + k_w w^3 + C with k_c = {} W/(N m)^2, k_i = {} W s/rad, k_w = {} W s^3/rad^3, C = {} W;\nefficiency = T w / (T w + P_loss). Rows: torque (N m). Columns: speed (rpm). Cells: efficiency (motor + inverter).",
         model.copper_w_per_nm2,
