@@ -80,13 +80,9 @@ pub fn default_space(
     )
 }
 
-/// Length of a climb section (the steepest stretches of this length), m: compare-gears' sections
-/// and those of `--shifts per-gear-climbs`.
-pub const CLIMB_WINDOW_M: f64 = 250.0;
-/// How many climbs are sections (compare-gears' default, `--shifts per-gear-climbs`).
-pub const CLIMBS: usize = 3;
-
-pub use evlap::opt::strategy::{GLOBAL_SHIFT, PER_GEAR_SHIFT, SHIFT_DOWN_RATIO, SHIFT_UP_RPM};
+pub use evlap::opt::strategy::{
+    CLIMB_WINDOW_M, CLIMBS, GLOBAL_SHIFT, PER_GEAR_SHIFT, SHIFT_DOWN_RATIO, SHIFT_UP_RPM,
+};
 
 /// The race of a scenario under `rules` as an optimisation problem over `space`, with a fresh
 /// log.

@@ -168,12 +168,7 @@ impl Shifts {
         match self {
             Shifts::Global => common::GLOBAL_SHIFT,
             Shifts::PerGear => common::PER_GEAR_SHIFT,
-            Shifts::PerGearClimbs => evlap::opt::strategy::ShiftSpace::Sections {
-                up_rpm: common::SHIFT_UP_RPM,
-                down_ratio: common::SHIFT_DOWN_RATIO,
-                sections: track.steepest_climbs(common::CLIMB_WINDOW_M, common::CLIMBS),
-                per_gear: true,
-            },
+            Shifts::PerGearClimbs => evlap::opt::strategy::per_gear_climbs_shift(track),
         }
     }
 }

@@ -9,15 +9,15 @@ use serde::{Deserialize, Serialize};
 use evlap::io::results::write_atomic;
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario};
-use evlap::opt::assess::{Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess, sample_cars};
+pub use evlap::opt::assess::OUT_OF_SAMPLE_CARS;
+use evlap::opt::assess::{
+    Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess, robust_seeds, sample_cars,
+};
 use evlap::opt::search::{SearchSettings, search};
 use evlap::opt::strategy::{RaceStrategy, StrategySpace};
 use evlap::sim::race::RaceRules;
 
 use super::common::{self, Bar};
-
-/// Cars each plan is assessed on out of sample.
-pub const OUT_OF_SAMPLE_CARS: usize = 2000;
 
 /// The robust search's settings, kept in run.json.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -104,16 +104,6 @@ pub fn watch(a: &Assessment, n: usize) -> Vec<String> {
         .collect()
 }
 
-/// A strategy with its speeds and caps scaled in every attack.
-fn scaled(s: &RaceStrategy, speed: f64, cap: f64) -> RaceStrategy {
-    let mut s = s.clone();
-    for a in &mut s.attacks {
-        a.speed_scale *= speed;
-        a.cap_scale *= cap;
-    }
-    s
-}
-
 /// Searches the robust plan from the deterministic optimum `det`, assesses both out of sample,
 /// writes robust_strategy.toml into `out`, and returns the summary's `robust` table.
 #[allow(clippy::too_many_arguments)]
@@ -142,10 +132,7 @@ pub fn run(
         finish_prob: r.finish_prob,
     });
     problem.set_phase("robust");
-    let seeds: Vec<Vec<f64>> = [(1.0, 1.0), (1.0, 0.95), (0.98, 0.9), (0.97, 0.85)]
-        .iter()
-        .map(|&(v, c)| problem.space.encode(&scaled(det, v, c)))
-        .collect();
+    let seeds = robust_seeds(&problem.space, det);
     let settings = SearchSettings {
         population,
         checkpoint_dir: Some(out.join("checkpoint_robust")),

@@ -23,6 +23,30 @@ use crate::sim::race::{RaceRules, Violation};
 /// The first sample index of the out-of-sample stream: cars a robust search never saw.
 pub const OUT_OF_SAMPLE_INDEX: u64 = 1 << 40;
 
+/// Cars each plan is assessed on out of sample after a robust search.
+pub const OUT_OF_SAMPLE_CARS: usize = 2000;
+
+/// The speed and cap scales of the deterministic optimum that seed the robust search (the
+/// optimum itself, then a little slower and gentler on the breaker).
+pub const ROBUST_SEED_SCALES: [(f64, f64); 4] =
+    [(1.0, 1.0), (1.0, 0.95), (0.98, 0.9), (0.97, 0.85)];
+
+/// The robust search's seeds in `space`: the deterministic optimum `det` with its speeds and
+/// caps scaled in every attack by each of [`ROBUST_SEED_SCALES`].
+pub fn robust_seeds(space: &super::strategy::StrategySpace, det: &RaceStrategy) -> Vec<Vec<f64>> {
+    ROBUST_SEED_SCALES
+        .iter()
+        .map(|&(speed, cap)| {
+            let mut s = det.clone();
+            for a in &mut s.attacks {
+                a.speed_scale *= speed;
+                a.cap_scale *= cap;
+            }
+            space.encode(&s)
+        })
+        .collect()
+}
+
 /// `count` sampled cars of the stream `seed`, from index `first`.
 pub fn sample_cars(
     u: &Uncertainty,

@@ -6,8 +6,9 @@ use argmin::core::Error;
 
 use super::baseline::{Baseline, Tuned, bound_seeds, tune_constant_target};
 use super::bound::BoundSolution;
+use super::evaluator::{Evaluator, InProcess};
 use super::objective::{RaceProblem, RunLog, race_cost};
-use super::search::{SearchSettings, search};
+use super::search::{SearchSettings, search_with};
 use crate::model::shift::ThresholdShift;
 use crate::sim::LapRun;
 use crate::sim::plan::RaceStrategy;
@@ -63,6 +64,19 @@ pub fn optimise(
     settings: &SearchSettings,
     start: Start,
 ) -> Result<Optimisation, Error> {
+    optimise_with(problem, shift, settings, start, &InProcess)
+}
+
+/// [`optimise`] with every generation of the search raced by `evaluator` (the evaluator seam:
+/// the Python package's Ray driver races them on a cluster). The baseline, the threshold grid
+/// and the scalar re-run stay in this process.
+pub fn optimise_with(
+    problem: &RaceProblem,
+    shift: &ThresholdShift,
+    settings: &SearchSettings,
+    start: Start,
+    evaluator: &dyn Evaluator,
+) -> Result<Optimisation, Error> {
     problem.set_phase("baseline");
     let baseline = match tune_constant_target(
         problem,
@@ -77,7 +91,7 @@ pub fn optimise(
     if let Some(b) = start.bound {
         seeds.extend(bound_seeds(&problem.space, b, shift, &BOUND_SEED_FACTORS));
     }
-    let result = search(problem, &seeds, settings)?;
+    let result = search_with(problem, &seeds, settings, evaluator)?;
     let best = result
         .log
         .best

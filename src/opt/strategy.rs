@@ -399,6 +399,23 @@ pub const PER_GEAR_SHIFT: ShiftSpace = ShiftSpace::PerGear {
     down_ratio: SHIFT_DOWN_RATIO,
 };
 
+/// Length of a climb section (the steepest stretches of this length), m: compare-gears' sections
+/// and those of `--shifts per-gear-climbs`.
+pub const CLIMB_WINDOW_M: f64 = 250.0;
+/// How many climbs are sections (compare-gears' default, `--shifts per-gear-climbs`).
+pub const CLIMBS: usize = 3;
+
+/// Thresholds per gear, and on each of the [`CLIMBS`] steepest [`CLIMB_WINDOW_M`] climbs of
+/// `track` its own pair and highest gear, in the ranges of [`GLOBAL_SHIFT`].
+pub fn per_gear_climbs_shift(track: &crate::model::track::Track) -> ShiftSpace {
+    ShiftSpace::Sections {
+        up_rpm: SHIFT_UP_RPM,
+        down_ratio: SHIFT_DOWN_RATIO,
+        sections: track.steepest_climbs(CLIMB_WINDOW_M, CLIMBS),
+        per_gear: true,
+    }
+}
+
 /// The default decision space for a car on a lap of `lap_m`: `target_knots` evenly spaced target speeds in
 /// 15–75 km/h, `cap_knots` battery-current caps in 0 to 1.6 × the breaker rating, global shift
 /// thresholds, and per-attack scales of 0.85–1.15.
