@@ -48,8 +48,49 @@ class Optimised:
     convergence: List[Dict[str, Any]]
     swarm_stop: str
     baseline_target_kmh: float
+    bound_s: Optional[float]
+    robust: Optional[RobustPlan]
     def write_strategy(self, path: _Path) -> Path: ...
     def convergence_frame(self) -> Any: ...
+
+@dataclass
+class RobustPlan:
+    x: _F64
+    cost_s: float
+    feasible: bool
+    evaluations: int
+    steps: int
+    strategy_toml: str
+    finish_prob: float
+    samples: int
+    out_of_sample_cars: int
+    deterministic: Dict[str, Any]
+    robust: Dict[str, Any]
+    convergence: List[Dict[str, Any]]
+    @property
+    def p_count(self) -> float: ...
+    def write_strategy(self, path: _Path) -> Path: ...
+
+@dataclass
+class Assessment:
+    samples: int
+    seed: int
+    first_index: int
+    counted: int
+    p_count: float
+    p_count_ci: Tuple[float, float]
+    failure_modes: Dict[str, int]
+    time_quantiles_s: Dict[str, float]
+    inside_margin: int
+    outside_margin: int
+    counted_outside_margin: int
+    margin: float
+    drivers: List[Dict[str, Any]]
+    steps: int
+    table: Dict[str, npt.NDArray[Any]]
+    def to_pandas(self) -> Any: ...
+
+ROBUST_DEFAULTS: Dict[str, float]
 
 def simulate(
     scenario: Scenario,
@@ -73,6 +114,7 @@ def evaluate(
     target_knots: Optional[int] = ...,
     cap_knots: Optional[int] = ...,
     shifts: str = ...,
+    robust: Optional[Tuple[float, int, int]] = ...,
 ) -> Dict[str, Any]: ...
 def bound(
     scenario: Scenario,
@@ -94,5 +136,17 @@ def optimise(
     target_knots: Optional[int] = ...,
     cap_knots: Optional[int] = ...,
     shifts: str = ...,
+    bound: bool = ...,
+    robust: Optional[Dict[str, float]] = ...,
+    robust_evaluator: Optional[Callable[[_F64], Tuple[Any, Any, int]]] = ...,
 ) -> Optimised: ...
+def robust_key(robust: Dict[str, float], seed: int) -> Tuple[float, int, int]: ...
+def assess(
+    scenario: Scenario,
+    strategy: Union[_Path, Optimised, RobustPlan, Dict[str, Any]],
+    samples: int = ...,
+    seed: int = ...,
+    first_index: int = ...,
+    as_frame: bool = ...,
+) -> Any: ...
 def score(scenario: Scenario, xs: _F64, **space_options: Any) -> Tuple[_F64, Any, int]: ...

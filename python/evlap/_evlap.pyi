@@ -30,6 +30,8 @@ class Scenario:
     def lap_m(self) -> float: ...
     @property
     def attacks(self) -> int: ...
+    @property
+    def has_uncertainty(self) -> bool: ...
 
 def simulate(
     scenario: Scenario,
@@ -54,9 +56,37 @@ def evaluate(
     target_knots: Optional[int] = None,
     cap_knots: Optional[int] = None,
     shifts: str = "per-gear",
+    robust: Optional[Tuple[float, int, int]] = None,
 ) -> Dict[str, Any]: ...
 def bound(
     scenario: Scenario,
+    objective: str = "race",
+    target_knots: Optional[int] = None,
+    cap_knots: Optional[int] = None,
+    shifts: str = "per-gear",
+    bound: bool = True,
+) -> str: ...
+def assess(
+    scenario: Scenario,
+    strategy_path: _Path,
+    samples: int = 2000,
+    seed: int = 1,
+    first_index: int = 0,
+) -> Tuple[str, Dict[str, Any]]: ...
+def robust_search(
+    scenario: Scenario,
+    x: List[float],
+    finish_prob: float = 0.95,
+    samples: int = 32,
+    evals: int = 2000,
+    seed: int = 1,
+    population: int = 48,
+    checkpoint_dir: Optional[str] = None,
+    progress: Optional[Callable[[Dict[str, Any]], None]] = None,
+    evaluator: Optional[
+        Callable[[npt.NDArray[np.float64]], Tuple[Any, Any, int]]
+    ] = None,
+    out_of_sample: int = 2000,
     objective: str = "race",
     target_knots: Optional[int] = None,
     cap_knots: Optional[int] = None,
@@ -73,6 +103,33 @@ def optimise(
     evaluator: Optional[
         Callable[[npt.NDArray[np.float64]], Tuple[Any, Any, int]]
     ] = None,
+    objective: str = "race",
+    target_knots: Optional[int] = None,
+    cap_knots: Optional[int] = None,
+    shifts: str = "per-gear",
+    bound: bool = True,
+) -> str: ...
+def assess(
+    scenario: Scenario,
+    strategy_path: _Path,
+    samples: int = 2000,
+    seed: int = 1,
+    first_index: int = 0,
+) -> Tuple[str, Dict[str, Any]]: ...
+def robust_search(
+    scenario: Scenario,
+    x: List[float],
+    finish_prob: float = 0.95,
+    samples: int = 32,
+    evals: int = 2000,
+    seed: int = 1,
+    population: int = 48,
+    checkpoint_dir: Optional[str] = None,
+    progress: Optional[Callable[[Dict[str, Any]], None]] = None,
+    evaluator: Optional[
+        Callable[[npt.NDArray[np.float64]], Tuple[Any, Any, int]]
+    ] = None,
+    out_of_sample: int = 2000,
     objective: str = "race",
     target_knots: Optional[int] = None,
     cap_knots: Optional[int] = None,

@@ -32,6 +32,11 @@ import evlap
 #: Exit code for bad input (a scenario, an option, an unreachable cluster), as the CLI's.
 EXIT_INPUT = 2
 
+#: The settings of a run kept in its run.json (``--resume`` continues with them).
+RUN_KEYS = ("evals", "time_s", "seed", "population", "objective", "workers", "shifts",
+            "target_knots", "cap_knots", "bound", "robust", "finish_prob", "samples",
+            "robust_evals", "out_of_sample")
+
 
 class _Worker:
     """A Ray actor holding one loaded scenario; races shares of populations."""
@@ -97,6 +102,10 @@ class RayEvaluator:
         ]
         # Fail early (a scenario missing on a node, say) with the worker's own error.
         ray.get([w.info.remote() for w in self.workers])
+        space_keys = ("objective", "target_knots", "cap_knots", "shifts")
+        self.dim = evlap.space(evlap.Scenario.load(self._path),
+                               **{k: v for k, v in self.space_options.items()
+                                  if k in space_keys}).dim
         self.generations = 0
         self.candidates = 0
         self.resent = 0
@@ -108,6 +117,9 @@ class RayEvaluator:
 
     def __call__(self, xs: np.ndarray):
         ray = self._ray
+        # A bad population is refused here, with the row and column at fault, before any of it
+        # is sent (a worker would refuse it too, but from afar).
+        xs = evlap._checked(xs, self.dim)
         n = len(xs)
         shares = _split(n, len(self.workers))
         pending = {}
@@ -234,12 +246,18 @@ def optimise(args) -> int:
             print(f"error: {out}: no run to resume (no run.json)", file=sys.stderr)
             return EXIT_INPUT
         saved = json.loads(run.read_text())
-        for k in ("scenario", "evals", "time_s", "seed", "population", "objective", "workers"):
-            setattr(args, k, saved[k])
+        for k in RUN_KEYS + ("scenario",):
+            # A run.json of an earlier evlap lacks the later keys: their defaults then.
+            if k in saved:
+                setattr(args, k, saved[k])
     try:
         scenario = evlap.Scenario.load(args.scenario)
     except (FileNotFoundError, evlap.ScenarioError) as e:
         print(f"error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    if args.robust and not scenario.has_uncertainty:
+        print(f"error: {args.scenario}: uncertainty: --robust needs an [uncertainty] table in "
+              "the scenario", file=sys.stderr)
         return EXIT_INPUT
     if args.evals is None and args.time_s is None:
         print("error: give --evals or --time", file=sys.stderr)
@@ -262,17 +280,30 @@ def optimise(args) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
         if not args.resume:
-            run = {k: getattr(args, k) for k in
-                   ("evals", "time_s", "seed", "population", "objective", "workers")}
+            run = {k: getattr(args, k) for k in RUN_KEYS}
             run["scenario"] = str(Path(args.scenario).resolve())
             (out / "run.json").write_text(json.dumps(run, indent=1))
-        options = {"objective": args.objective}
+        options = {"objective": args.objective, "target_knots": args.target_knots,
+                   "cap_knots": args.cap_knots, "shifts": args.shifts}
         ev = RayEvaluator(args.scenario, options, workers=args.workers)
+        robust, rev = None, None
+        if args.robust:
+            robust = {"finish_prob": args.finish_prob, "samples": args.samples,
+                      "evals": args.robust_evals, "out_of_sample": args.out_of_sample}
+            rev = RayEvaluator(args.scenario,
+                               {**options, "robust": evlap.robust_key(robust, args.seed)},
+                               workers=args.workers)
         line = _Line(args.evals, ev)
         t0 = time.monotonic()
-        res = evlap.optimise(scenario, evals=args.evals, time_s=args.time_s, seed=args.seed,
-                             population=args.population, checkpoint_dir=out / "checkpoint",
-                             progress=line, evaluator=ev, objective=args.objective)
+        try:
+            res = evlap.optimise(scenario, evals=args.evals, time_s=args.time_s, seed=args.seed,
+                                 population=args.population, checkpoint_dir=out / "checkpoint",
+                                 progress=line, evaluator=ev, bound=args.bound, robust=robust,
+                                 robust_evaluator=rev, **options)
+        except RuntimeError as e:
+            # The search's own failure (no constant target makes the race count, say).
+            print(f"\nerror: {e}", file=sys.stderr)
+            return 1
         wall = time.monotonic() - t0
         sys.stderr.write("\n")
         res.write_strategy(out / "strategy.toml")
@@ -290,13 +321,32 @@ def optimise(args) -> int:
             "shares_resent": ev.resent,
             "bytes_per_candidate_out": ev.bytes_out / max(ev.candidates, 1),
             "bytes_per_candidate_back": ev.bytes_back / max(ev.candidates, 1),
+            "bound_s": res.bound_s,
             "wall_s": wall,
         }
+        if res.robust is not None:
+            rp = res.robust
+            rp.write_strategy(out / "robust_strategy.toml")
+            summary["robust"] = {
+                "p_count": rp.p_count, "finish_prob": rp.finish_prob, "samples": rp.samples,
+                "out_of_sample_cars": rp.out_of_sample_cars, "evaluations": rp.evaluations,
+                "cost_s": rp.cost_s, "x": rp.x.tolist(),
+                "deterministic": rp.deterministic, "robust": rp.robust,
+                "candidates_on_ray": rev.candidates, "shares_resent": rev.resent,
+                "bytes_per_candidate_out": rev.bytes_out / max(rev.candidates, 1),
+            }
         (out / "summary.json").write_text(json.dumps(summary, indent=1))
         print(f"{scenario.name}: best {_mmss(res.outcome['total_time_s'])} "
               f"({res.outcome['total_time_s']:.1f} s, "
               f"{'counts' if res.feasible else 'does NOT count'}) after {res.evaluations} "
               f"candidates on {len(ev.workers)} workers in {wall:.1f} s")
+        if res.robust is not None:
+            for name in ("deterministic", "robust"):
+                f = getattr(res.robust, name)
+                print(f"  {name:<13} P(count) {100 * f['p_count']:5.1f} % on "
+                      f"{res.robust.out_of_sample_cars} fresh cars "
+                      f"(95 % interval {100 * f['p_count_ci'][0]:.1f}–"
+                      f"{100 * f['p_count_ci'][1]:.1f} %), nominal {f['nominal_time_s']:.1f} s")
         print(f"wrote {out}")
         return 0
     finally:
@@ -325,6 +375,31 @@ def main(argv=None) -> int:
     o.add_argument("--seed", type=int, default=1)
     o.add_argument("--population", type=int, default=48, help="particles per generation")
     o.add_argument("--objective", choices=["race", "lap"], default="race")
+    o.add_argument("--shifts", choices=["per-gear", "global", "per-gear-climbs"],
+                   default="per-gear",
+                   help="shift thresholds to search: a pair per gear (default), one pair for "
+                   "all gears, or per gear plus its own pair and highest gear on each of the "
+                   "three steepest 250 m climbs (as evlap optimise --shifts)")
+    o.add_argument("--target-knots", type=int, default=None,
+                   help="target-speed knots (default 48 for the race, 24 for a lap)")
+    o.add_argument("--cap-knots", type=int, default=None,
+                   help="current-cap knots (0: none; default 24 for the race, 12 for a lap)")
+    o.add_argument("--no-bound", dest="bound", action="store_false",
+                   help="skip the lower bound and its seeds (a quicker start)")
+    o.add_argument("--robust", action="store_true",
+                   help="after the deterministic optimum, search a plan that counts on at "
+                   "least --finish-prob of the scenario's sampled cars ([uncertainty]), each "
+                   "candidate raced on the same --samples cars, on the cluster; both plans are "
+                   "assessed on --out-of-sample fresh cars (robust_strategy.toml, summary.json's "
+                   "robust table)")
+    o.add_argument("--finish-prob", type=float, default=0.95,
+                   help="share of the sampled cars on which the robust plan must count")
+    o.add_argument("--samples", type=int, default=32,
+                   help="sampled cars every candidate of the robust search meets")
+    o.add_argument("--robust-evals", type=int, default=2000,
+                   help="candidates of the robust search (each raced on --samples cars)")
+    o.add_argument("--out-of-sample", type=int, default=2000,
+                   help="fresh cars each plan is assessed on after the robust search")
     o.add_argument("--workers", type=int, default=None,
                    help="actors (default: one per alive node)")
     o.add_argument("--out", default=None, help="result folder (default results/ray-optimise-NAME)")
@@ -336,6 +411,14 @@ def main(argv=None) -> int:
             p.error("optimise needs SCENARIO (or --resume OUT)")
         if args.evals is not None and args.evals < 1:
             p.error("--evals must be at least 1")
+        if not 0.0 < args.finish_prob <= 1.0:
+            p.error("--finish-prob must be in (0, 1]")
+        for k in ("samples", "robust_evals", "out_of_sample", "population"):
+            if getattr(args, k) < 1:
+                p.error(f"--{k.replace('_', '-')} must be at least 1")
+        if not args.robust and any(a.startswith(("--finish-prob", "--samples", "--robust-evals",
+                                                 "--out-of-sample")) for a in (argv or sys.argv)):
+            p.error("--finish-prob, --samples, --robust-evals and --out-of-sample need --robust")
         return optimise(args)
     return EXIT_INPUT
 

@@ -36,17 +36,17 @@ scores = evlap.evaluate(sc, xs, objective="lap")
 print(f"{scores['feasible'].sum()} of 32 random strategies count; "
       f"best {scores['cost_s'].min():.1f} s")
 
-# %% A small seeded search, with a progress line, and its lower bound.
+# %% A small seeded search, as `evlap optimise` runs it (the lower bound first: its speed
+# profile seeds the search and its time says how far from the best possible the result is).
 def show(row):
     print(f"\r{row['phase']:>8} {row['evaluations']:5d} best {row['best_cost_s']:.1f} s", end="")
 
 found = evlap.optimise(sc, evals=600, population=16, objective="lap", seed=1, progress=show)
 print(f"\nbest lap {found.outcome['total_time_s']:.1f} s "
       f"({'counts' if found.feasible else 'does not count'}) after {found.evaluations} candidates")
-b = evlap.bound(sc, objective="lap")
-if b["time_s"]:
-    print(f"lower bound {b['time_s']:.1f} s: the search is within "
-          f"{100 * (found.cost_s / b['time_s'] - 1):.1f} % of it")
+if found.bound_s:
+    print(f"lower bound {found.bound_s:.1f} s: the search is within "
+          f"{100 * (found.cost_s / found.bound_s - 1):.1f} % of it")
 
 # %% Race the strategy it found, as `evlap race --lap` would, and plot its speed.
 out = Path("results/python-example")

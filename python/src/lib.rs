@@ -3,9 +3,10 @@
 //! The pure-Python package around it (`python/evlap/`) gives the public API: it checks arrays,
 //! builds pandas frames and runs the Ray driver. This module offers the scenario, the
 //! simulations, the batch evaluation of decision vectors (with the GIL released), the lower
-//! bound and the search, whose generations can be handed to a Python callable (the evaluator
-//! seam of `evlap::opt::evaluator`).
+//! bound, the search, whose generations can be handed to a Python callable (the evaluator seam
+//! of `evlap::opt::evaluator`), and the car's uncertainty: `assess` and the robust search.
 
+mod assess;
 mod search;
 mod sim;
 
@@ -85,6 +86,13 @@ impl Scenario {
         self.inner.track.length_m
     }
 
+    /// True when the scenario has an `[uncertainty]` table (what `assess` and the robust search
+    /// sample).
+    #[getter]
+    fn has_uncertainty(&self) -> bool {
+        self.inner.uncertainty.is_some()
+    }
+
     /// Timed attacks of the race.
     #[getter]
     fn attacks(&self) -> usize {
@@ -111,5 +119,7 @@ fn _evlap(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(search::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(search::bound, m)?)?;
     m.add_function(wrap_pyfunction!(search::optimise, m)?)?;
+    m.add_function(wrap_pyfunction!(assess::assess, m)?)?;
+    m.add_function(wrap_pyfunction!(assess::robust_search, m)?)?;
     Ok(())
 }

@@ -6,8 +6,11 @@ use std::sync::Mutex;
 
 use evlap::opt::evaluator::{Evaluator, InProcess, Scored};
 use evlap::opt::objective::{Progress, RaceProblem, RunLog};
-use evlap::opt::search::{SearchSettings, search_with};
-use evlap::opt::strategy::{GLOBAL_SHIFT, PER_GEAR_SHIFT, StrategySpace, default_space};
+use evlap::opt::pipeline::{Optimisation, Start, optimise_with};
+use evlap::opt::search::SearchSettings;
+use evlap::opt::strategy::{
+    GLOBAL_SHIFT, PER_GEAR_SHIFT, StrategySpace, default_space, per_gear_climbs_shift,
+};
 use evlap::sim::race::RaceRules;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -20,7 +23,7 @@ use crate::sim::outcome_json;
 /// The decision space of `evlap optimise` (its defaults: the race with 48 target-speed knots,
 /// 24 current-cap knots and shift thresholds per gear; a lap with 24 and 12), from the options
 /// every function of this module takes.
-fn problem_space(
+pub(crate) fn problem_space(
     sc: &evlap::io::Scenario,
     objective: &str,
     target_knots: Option<usize>,
@@ -44,9 +47,10 @@ fn problem_space(
     let shift = match shifts {
         "per-gear" => PER_GEAR_SHIFT,
         "global" => GLOBAL_SHIFT,
+        "per-gear-climbs" => per_gear_climbs_shift(&sc.track),
         s => {
             return Err(PyValueError::new_err(format!(
-                "shifts must be \"per-gear\" or \"global\", got {s:?}"
+                "shifts must be \"per-gear\", \"global\" or \"per-gear-climbs\", got {s:?}"
             )));
         }
     };
@@ -61,7 +65,7 @@ fn problem_space(
     Ok((rules, space))
 }
 
-fn race_problem<'a>(
+pub(crate) fn race_problem<'a>(
     sc: &'a evlap::io::Scenario,
     rules: RaceRules,
     space: StrategySpace,
@@ -97,8 +101,14 @@ pub fn space<'py>(
 /// and inside the space's bounds) in the batch simulator with the GIL released. Returns a dict
 /// of arrays: `cost_s`, `feasible`, `total_time_s`, `energy_wh`, `soc_end`, plus `violation`
 /// (a list of the broken rules in words, None where the race counts) and `steps`.
+///
+/// With `robust=(finish_prob, samples, seed)` every candidate races the `samples` cars of the
+/// scenario's `[uncertainty]` drawn from stream `seed` (from index 0), and its cost is the
+/// `finish_prob` quantile of their race costs (the robust search's objective); the outcome is
+/// that of the race at the quantile.
 #[pyfunction]
-#[pyo3(signature = (scenario, xs, objective="race", target_knots=None, cap_knots=None, shifts="per-gear"))]
+#[pyo3(signature = (scenario, xs, objective="race", target_knots=None, cap_knots=None, shifts="per-gear", robust=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate<'py>(
     py: Python<'py>,
     scenario: &Scenario,
@@ -107,11 +117,22 @@ pub fn evaluate<'py>(
     target_knots: Option<usize>,
     cap_knots: Option<usize>,
     shifts: &str,
+    robust: Option<(f64, usize, u64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sc = &scenario.inner;
     let (rules, sp) = problem_space(sc, objective, target_knots, cap_knots, shifts)?;
     let rows = checked_rows(&xs, &sp)?;
-    let problem = race_problem(sc, rules, sp, &evlap::opt::objective::Silent);
+    let mut problem = race_problem(sc, rules, sp, &evlap::opt::objective::Silent);
+    if let Some((finish_prob, samples, seed)) = robust {
+        problem.robust = Some(crate::assess::robust_cars(
+            py,
+            sc,
+            &rules,
+            finish_prob,
+            samples,
+            seed,
+        )?);
+    }
     let (scored, steps) = py
         .detach(|| problem.race(&rows))
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -184,17 +205,7 @@ pub fn bound(
 ) -> PyResult<String> {
     let sc = &scenario.inner;
     let (rules, sp) = problem_space(sc, objective, target_knots, cap_knots, shifts)?;
-    let mut settings = evlap::opt::bound::BoundSettings::for_race(
-        &sc.car,
-        &sc.sim,
-        &rules,
-        sp.largest_cap_a(),
-        sp.fastest_target_mps(),
-    );
-    if rules.attacks > 1 {
-        // The race bound's grid in `evlap optimise`, m.
-        settings.grid_step_m = 10.0;
-    }
+    let settings = bound_settings(sc, &rules, &sp);
     let r = py
         .detach(|| evlap::opt::bound::bound(&sc.car, &sc.track, &settings))
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -206,25 +217,46 @@ pub fn bound(
     Ok(v.to_string())
 }
 
+/// The plain bound's settings of `evlap optimise`: valid for every strategy of `space`, on a
+/// 10 m grid for a race of several attacks (the lap's default grid for one).
+fn bound_settings(
+    sc: &evlap::io::Scenario,
+    rules: &RaceRules,
+    space: &StrategySpace,
+) -> evlap::opt::bound::BoundSettings {
+    let mut settings = evlap::opt::bound::BoundSettings::for_race(
+        &sc.car,
+        &sc.sim,
+        rules,
+        space.largest_cap_a(),
+        space.fastest_target_mps(),
+    );
+    if rules.attacks > 1 {
+        // The race bound's grid in `evlap optimise` (cli::common::RACE_GRID_M), m.
+        settings.grid_step_m = 10.0;
+    }
+    settings
+}
+
 /// A Python error raised inside a callback, kept to be raised again once the search returns.
 #[derive(Default)]
-struct Raised(Mutex<Option<PyErr>>);
+pub(crate) struct Raised(Mutex<Option<PyErr>>);
 
 impl Raised {
-    fn keep(&self, e: PyErr) {
+    pub(crate) fn keep(&self, e: PyErr) {
         self.0.lock().expect("error slot").get_or_insert(e);
     }
 
-    fn take(&self) -> Option<PyErr> {
+    pub(crate) fn take(&self) -> Option<PyErr> {
         self.0.lock().expect("error slot").take()
     }
 }
 
 /// The evaluator seam on the Python side: each population is handed to `callable(xs)` (an
 /// `(n, dim)` float64 array), which returns `(costs, feasible, steps)`.
-struct PyEvaluator {
-    callable: Py<PyAny>,
-    raised: Raised,
+pub(crate) struct PyEvaluator {
+    pub(crate) callable: Py<PyAny>,
+    pub(crate) raised: Raised,
 }
 
 impl Evaluator for PyEvaluator {
@@ -256,9 +288,9 @@ impl Evaluator for PyEvaluator {
 
 /// Progress on the Python side: `callable(dict)` after every batch with `evaluations`,
 /// `best_cost_s`, `best_feasible`, `phase`, `elapsed_s`.
-struct PyProgress {
-    callable: Option<Py<PyAny>>,
-    raised: Raised,
+pub(crate) struct PyProgress {
+    pub(crate) callable: Option<Py<PyAny>>,
+    pub(crate) raised: Raised,
 }
 
 impl Progress for PyProgress {
@@ -285,13 +317,14 @@ impl Progress for PyProgress {
     }
 }
 
-/// The search of `evlap optimise` without the bound's seeds: the constant-target baseline, the
-/// threshold grid, the particle swarm, the CMA-ES and the Nelder–Mead polish. With `evaluator`
-/// (a callable, see the package's docs) every generation is raced by it; with `checkpoint_dir`
-/// the run checkpoints after every generation and resumes from the checkpoints found there.
-/// Returns the result as JSON.
+/// The optimisation of `evlap optimise`: the constant-target baseline, the seeds from the lower
+/// bound's speed profile (with `bound`), the threshold grid, the particle swarm, the CMA-ES, the
+/// Nelder–Mead polish, and a scalar re-run of the best. With `evaluator` (a callable, see the
+/// package's docs) every generation is raced by it; with `checkpoint_dir` the run checkpoints
+/// after every generation and resumes from the checkpoints found there. A time budget is the
+/// whole run's, the bound's solve included. Returns the result as JSON.
 #[pyfunction]
-#[pyo3(signature = (scenario, evals=None, time_s=None, seed=1, population=48, checkpoint_dir=None, progress=None, evaluator=None, objective="race", target_knots=None, cap_knots=None, shifts="per-gear"))]
+#[pyo3(signature = (scenario, evals=None, time_s=None, seed=1, population=48, checkpoint_dir=None, progress=None, evaluator=None, objective="race", target_knots=None, cap_knots=None, shifts="per-gear", bound=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn optimise(
     py: Python<'_>,
@@ -307,12 +340,11 @@ pub fn optimise(
     target_knots: Option<usize>,
     cap_knots: Option<usize>,
     shifts: &str,
+    bound: bool,
 ) -> PyResult<String> {
     let sc = &scenario.inner;
     let (rules, sp) = problem_space(sc, objective, target_knots, cap_knots, shifts)?;
-    if population < 4 {
-        return Err(PyValueError::new_err("population must be at least 4"));
-    }
+    check_population(population)?;
     if evals.is_none() && time_s.is_none() {
         return Err(PyValueError::new_err("give evals or time_s (or both)"));
     }
@@ -336,7 +368,8 @@ pub fn optimise(
         checkpoint_dir,
         ..SearchSettings::evaluations(seed, 0)
     };
-    let result = py.detach(|| run_search(sc, rules, sp, &settings, &progress, remote.as_ref()));
+    let result =
+        py.detach(|| run_search(sc, rules, sp, settings, &progress, remote.as_ref(), bound));
     if let Some(e) = remote.as_ref().and_then(|r| r.raised.take()) {
         return Err(e);
     }
@@ -346,26 +379,57 @@ pub fn optimise(
     result.map_err(PyRuntimeError::new_err)
 }
 
+/// The swarm's smallest population.
+pub(crate) fn check_population(population: usize) -> PyResult<()> {
+    if population < 4 {
+        return Err(PyValueError::new_err("population must be at least 4"));
+    }
+    Ok(())
+}
+
+/// The evaluator of a search: the Python callable, else the batch simulator in process.
+pub(crate) fn evaluator_of(remote: Option<&PyEvaluator>) -> &dyn Evaluator {
+    match remote {
+        Some(r) => r,
+        None => &InProcess,
+    }
+}
+
 fn run_search(
     sc: &evlap::io::Scenario,
     rules: RaceRules,
     space: StrategySpace,
-    settings: &SearchSettings,
+    mut settings: SearchSettings,
     progress: &dyn Progress,
     remote: Option<&PyEvaluator>,
+    use_bound: bool,
 ) -> Result<String, String> {
-    let problem = race_problem(sc, rules, space, progress);
-    problem.set_phase("baseline");
+    let t0 = std::time::Instant::now();
     let err = |e: argmin::core::Error| e.to_string();
-    let baseline = evlap::opt::baseline::tune_constant_target(
+    let solved = if use_bound {
+        let b = evlap::opt::bound::bound(&sc.car, &sc.track, &bound_settings(sc, &rules, &space))
+            .map_err(|e| format!("the lower bound: {e}"))?;
+        Some(b)
+    } else {
+        None
+    };
+    // As in `evlap optimise`, the search has what the bound left of a time budget.
+    settings.time_budget = settings.time_budget.map(|b| b.saturating_sub(t0.elapsed()));
+    let problem = race_problem(sc, rules, space, progress);
+    let found = optimise_with(
         &problem,
         &sc.strategy.shift,
-        sc.car.controller.battery_current_limit_a,
+        &settings,
+        Start {
+            search_anyway: false,
+            bound: solved.as_ref().and_then(|b| b.solution.as_ref()),
+        },
+        evaluator_of(remote),
     )
     .map_err(err)?;
-    let baseline = match baseline {
-        evlap::opt::baseline::Tuned::Counts(b) => b,
-        evlap::opt::baseline::Tuned::Closest(closest) => {
+    let o = match found {
+        Optimisation::Optimised(o) => *o,
+        Optimisation::NoBaseline(closest) => {
             return Err(format!(
                 "no constant target makes the race count (closest: {:.2} km/h, {})",
                 closest.target_mps * 3.6,
@@ -377,31 +441,7 @@ fn run_search(
             ));
         }
     };
-    let evaluator: &dyn Evaluator = match remote {
-        Some(r) => r,
-        None => &InProcess,
-    };
-    let result = search_with(
-        &problem,
-        std::slice::from_ref(&baseline.x),
-        settings,
-        evaluator,
-    )
-    .map_err(err)?;
-    let best = result
-        .log
-        .best
-        .clone()
-        .ok_or("the search evaluated nothing")?;
-    let strategy = problem.space.decode(&best.x);
-    let (_, outcome) = crate::sim::run_race(sc, &strategy, &rules);
-    let cost = evlap::opt::objective::race_cost(&outcome, &rules, sc.track.length_m);
-    if cost != best.cost {
-        return Err(format!(
-            "internal error: the scalar re-run ({cost} s) differs from the search ({} s)",
-            best.cost
-        ));
-    }
+    let best = o.log.best.clone().ok_or("the search evaluated nothing")?;
     let note = format!(
         "evlap (Python) optimise, seed {} on {}",
         settings.seed, sc.file.name
@@ -410,15 +450,19 @@ fn run_search(
         "x": best.x,
         "cost_s": best.cost,
         "feasible": best.feasible,
-        "evaluations": result.log.evaluations,
-        "steps": result.log.steps,
-        "swarm_stop": result.swarm_stop,
-        "convergence": result.log.convergence,
-        "baseline_target_kmh": baseline.target_mps * 3.6,
-        "outcome": serde_json::from_str::<serde_json::Value>(
-            &outcome_json(&outcome).map_err(|e| e.to_string())?
-        ).map_err(|e| e.to_string())?,
-        "strategy_toml": evlap::io::strategy_file::strategy_toml(&strategy, &note),
+        "evaluations": o.log.evaluations,
+        "steps": o.log.steps,
+        "swarm_stop": o.swarm_stop,
+        "convergence": o.log.convergence,
+        "baseline_target_kmh": o.baseline.target_mps * 3.6,
+        "bound_s": solved.as_ref().and_then(|b| b.time_s()),
+        "outcome": json_value(&outcome_json(&o.outcome).map_err(|e| e.to_string())?)?,
+        "strategy_toml": evlap::io::strategy_file::strategy_toml(&o.strategy, &note),
     });
     Ok(v.to_string())
+}
+
+/// A JSON text as a value.
+pub(crate) fn json_value(text: &str) -> Result<serde_json::Value, String> {
+    serde_json::from_str(text).map_err(|e| e.to_string())
 }

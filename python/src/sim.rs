@@ -25,7 +25,7 @@ fn json<T: serde::Serialize>(v: &T) -> PyResult<String> {
     serde_json::to_string(v).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
-fn load_strategy(
+pub(crate) fn load_strategy(
     py: Python<'_>,
     sc: &evlap::io::Scenario,
     path: &std::path::Path,

@@ -24,6 +24,19 @@ def race_scenario_path() -> Path:
     return SCENARIOS / "kv40-race.toml"
 
 
+@pytest.fixture(scope="session")
+def evlap_bin() -> Path:
+    """The `evlap` command of this checkout (``$EVLAP_BIN``, else the newer of
+    target/release/evlap and target/debug/evlap: CI's `cargo test` builds the latter first), to
+    check that the package gives the CLI's numbers."""
+    if os.environ.get("EVLAP_BIN"):
+        return Path(os.environ["EVLAP_BIN"])
+    found = [p for p in (ROOT / "target/release/evlap", ROOT / "target/debug/evlap") if p.is_file()]
+    if not found:
+        pytest.fail("no evlap binary: build it with `cargo build` (or set EVLAP_BIN)")
+    return max(found, key=lambda p: p.stat().st_mtime)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind((HEAD_IP, 0))

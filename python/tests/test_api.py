@@ -17,7 +17,7 @@ def lap_sc(lap_scenario_path):
 @pytest.fixture(scope="module")
 def found(lap_sc):
     """A small seeded lap search (the reference for several tests)."""
-    return evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3)
+    return evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3, bound=False)
 
 
 def test_load_gives_the_scenario(lap_sc, lap_scenario_path):
@@ -179,7 +179,7 @@ def test_bound_is_below_the_found_lap(lap_sc, found):
 def test_optimise_is_deterministic_and_reports_progress(lap_sc, found):
     rows = []
     again = evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3,
-                           progress=rows.append)
+                           bound=False, progress=rows.append)
     assert again.cost_s == found.cost_s and np.array_equal(again.x, found.x)
     assert rows and rows[-1]["evaluations"] == again.evaluations
     assert [r["evaluations"] for r in rows] == sorted(r["evaluations"] for r in rows)
@@ -198,7 +198,8 @@ def test_a_python_evaluator_gives_the_same_search(lap_sc, found):
         a = evlap.score(lap_sc, xs[:mid], objective="lap")
         return np.concatenate([a[0], b[0]]), np.concatenate([a[1], b[1]]), a[2] + b[2]
 
-    r = evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3, evaluator=ev)
+    r = evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3, bound=False,
+                       evaluator=ev)
     assert calls and all(s[1] == evlap.space(lap_sc, objective="lap").dim for s in calls)
     assert r.cost_s == found.cost_s and np.array_equal(r.x, found.x)
     assert r.evaluations == found.evaluations and r.steps == found.steps
@@ -209,30 +210,33 @@ def test_exceptions_in_callbacks_reach_the_caller(lap_sc):
         raise KeyError("evaluator broke")
 
     with pytest.raises(KeyError, match="evaluator broke"):
-        evlap.optimise(lap_sc, evals=100, population=8, objective="lap", evaluator=boom)
+        evlap.optimise(lap_sc, evals=100, population=8, objective="lap", bound=False,
+                       evaluator=boom)
 
     def short(xs):
         return np.zeros(1), np.zeros(1, dtype=bool), 0
 
     with pytest.raises(RuntimeError, match="returned 1 costs"):
-        evlap.optimise(lap_sc, evals=100, population=8, objective="lap", evaluator=short)
+        evlap.optimise(lap_sc, evals=100, population=8, objective="lap", bound=False,
+                       evaluator=short)
 
     def bad_progress(row):
         raise ZeroDivisionError("progress broke")
 
     with pytest.raises(ZeroDivisionError):
-        evlap.optimise(lap_sc, evals=50, population=8, objective="lap", progress=bad_progress)
+        evlap.optimise(lap_sc, evals=50, population=8, objective="lap", bound=False,
+                       progress=bad_progress)
 
 
 def test_a_checkpointed_run_resumes_to_the_same_result(lap_sc, found, tmp_path):
     ck = tmp_path / "ck"
-    r = evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3,
+    r = evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3, bound=False,
                        checkpoint_dir=ck)
     assert r.cost_s == found.cost_s
     assert any(ck.iterdir())
     # Run again on the finished checkpoints: it resumes in the polish and ends where it was.
     again = evlap.optimise(lap_sc, evals=300, population=16, objective="lap", seed=3,
-                           checkpoint_dir=ck)
+                           bound=False, checkpoint_dir=ck)
     assert again.cost_s == r.cost_s
 
 

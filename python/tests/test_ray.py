@@ -19,7 +19,7 @@ from evlap.ray import RayEvaluator, _split  # noqa: E402
 
 from conftest import HEAD_IP  # noqa: E402
 
-BUDGET = dict(evals=300, population=16, objective="lap", seed=5)
+BUDGET = dict(evals=300, population=16, objective="lap", seed=5, bound=False)
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +109,7 @@ def _summary(d):
 def test_a_killed_driver_resumes_to_the_same_result(ray_cluster, lap_scenario_path, tmp_path):
     args = ["optimise", str(lap_scenario_path), "--address", ray_cluster,
             "--node-ip-address", HEAD_IP, "--evals", "600",
-            "--population", "16", "--objective", "lap", "--seed", "7"]
+            "--population", "16", "--objective", "lap", "--seed", "7", "--no-bound"]
     whole = tmp_path / "whole"
     r = _cli(*args, "--out", str(whole))
     assert r.returncode == 0, r.stderr
