@@ -155,3 +155,63 @@ def test_a_missing_scenario_is_exit_2(tmp_path):
 def test_a_bad_duration_is_a_usage_error(lap_scenario_path):
     r = _cli("optimise", str(lap_scenario_path), "--time", "5x")
     assert r.returncode == 2 and "duration" in r.stderr
+
+
+#: A robust run small enough for the test cluster: kv40's lap (its scenario has the
+#: [uncertainty] the robust search samples), coarse profiles, the climbs' shift space.
+ROBUST_ARGS = ["--evals", "120", "--population", "8", "--objective", "lap", "--seed", "2",
+               "--no-bound", "--target-knots", "6", "--cap-knots", "3",
+               "--shifts", "per-gear-climbs", "--robust", "--samples", "3",
+               "--robust-evals", "40", "--out-of-sample", "12"]
+
+
+def test_a_robust_run_on_the_cluster_equals_the_single_process_one(ray_cluster,
+                                                                   race_scenario_path, tmp_path):
+    out = tmp_path / "robust"
+    r = _cli("optimise", str(race_scenario_path), "--address", ray_cluster,
+             "--node-ip-address", HEAD_IP, *ROBUST_ARGS, "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "robust" in r.stdout and (out / "robust_strategy.toml").exists()
+    s = _summary(out)
+    ref = evlap.optimise(evlap.Scenario.load(race_scenario_path), evals=120, population=8,
+                         objective="lap", seed=2, bound=False, target_knots=6, cap_knots=3,
+                         shifts="per-gear-climbs",
+                         robust={"samples": 3, "evals": 40, "out_of_sample": 12})
+    assert s["cost_s"] == ref.cost_s and s["x"] == ref.x.tolist()
+    rob = s["robust"]
+    # The robust search's generations went to the cluster, and came back as in one process.
+    assert rob["candidates_on_ray"] > 0 and rob["samples"] == 3
+    assert rob["cost_s"] == ref.robust.cost_s and rob["x"] == ref.robust.x.tolist()
+    assert rob["robust"] == ref.robust.robust and rob["deterministic"] == ref.robust.deterministic
+    assert json.loads((out / "run.json").read_text())["shifts"] == "per-gear-climbs"
+
+
+def test_bad_populations_are_refused_and_no_worker_dies(connected, lap_scenario_path):
+    ev = RayEvaluator(lap_scenario_path, {"objective": "lap"})
+    try:
+        sp = evlap.space(evlap.Scenario.load(lap_scenario_path), objective="lap")
+        bad = sp.lower[None, :].repeat(2, axis=0)
+        bad[1, 3] = np.nan
+        with pytest.raises(ValueError, match="decision vector 1, component 3"):
+            ev(bad)
+        with pytest.raises(TypeError, match="float64"):
+            ev(sp.lower[None, :].astype(np.float32))
+        with pytest.raises(ValueError, match="dimensions"):
+            ev(np.zeros((2, sp.dim + 1)))
+        # Handed to a worker directly, the NaN is the worker's ValueError, not its crash.
+        pids = [ray.get(w.info.remote())["pid"] for w in ev.workers]
+        with pytest.raises(ray.exceptions.RayTaskError, match="not a finite number"):
+            ray.get(ev.workers[0].score.remote(bad))
+        assert [ray.get(w.info.remote())["pid"] for w in ev.workers] == pids
+        costs, feasible, steps = ev(sp.lower[None, :].repeat(3, axis=0))
+        assert len(costs) == 3 and steps > 0
+    finally:
+        ev.shutdown()
+
+
+def test_robust_without_uncertainty_is_exit_2(lap_scenario_path, tmp_path):
+    r = _cli("optimise", str(lap_scenario_path), "--evals", "50", "--robust",
+             "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "[uncertainty]" in r.stderr
+    r = _cli("optimise", str(lap_scenario_path), "--evals", "50", "--samples", "4")
+    assert r.returncode == 2 and "need --robust" in r.stderr
