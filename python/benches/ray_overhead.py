@@ -2,6 +2,10 @@
 throughput with one and two worker processes, and the bytes sent per candidate.
 
     python python/benches/ray_overhead.py [--candidates 4096] [--repeats 3] [--objective lap]
+                                          [--robust-samples K]
+
+With ``--robust-samples K`` every candidate is raced on K sampled cars (the robust search's
+objective, ``optimise(robust=...)``): the work per candidate grows K-fold, the bytes do not.
 
 Starts its own two-node Ray cluster on loopback addresses (127.0.0.2 and 127.0.0.3, one logical
 CPU each) and stops it at the end. Every figure is the median of ``--repeats`` generations,
@@ -32,14 +36,21 @@ def main():
     p.add_argument("--objective", default="lap", choices=["lap", "race"])
     p.add_argument("--candidates", type=int, default=4096)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--robust-samples", type=int, default=0,
+                   help="race each candidate on this many sampled cars (0: the nominal car)")
     a = p.parse_args()
+    if a.candidates < 1 or a.repeats < 1 or a.robust_samples < 0:
+        p.error("--candidates and --repeats must be at least 1, --robust-samples at least 0")
 
     import ray
     from evlap.ray import RayEvaluator
 
     sc = evlap.Scenario.load(a.scenario)
     opts = {"objective": a.objective}
-    sp = evlap.space(sc, **opts)
+    space_opts = dict(opts)
+    if a.robust_samples:
+        opts["robust"] = (0.95, a.robust_samples, 1)
+    sp = evlap.space(sc, **space_opts)
     rng = np.random.default_rng(1)
     xs = sp.lower + (sp.upper - sp.lower) * rng.random((a.candidates, sp.dim))
 
@@ -74,8 +85,9 @@ def main():
                 ev(xs)
                 times[name].append(time.perf_counter() - t)
         med = {k: statistics.median(v) for k, v in times.items()}
+        cars = f", each on {a.robust_samples} sampled cars" if a.robust_samples else ""
         print(f"{sc.name}, objective {a.objective}, {a.candidates} candidates of {sp.dim} "
-              f"dimensions per generation, median of {a.repeats} ({os.cpu_count()} cores)")
+              f"dimensions per generation{cars}, median of {a.repeats} ({os.cpu_count()} cores)")
         for k, v in med.items():
             print(f"  {k:15} {v:7.2f} s  {a.candidates / v:7.0f} cand/s  "
                   f"(runs: {', '.join(f'{x:.2f}' for x in times[k])})")
