@@ -57,6 +57,9 @@ def main():
     with socket.socket() as s:
         s.bind(("127.0.0.2", 0))
         port = s.getsockname()[1]
+    # Without Ray's token authentication (as the tests' cluster, on loopback addresses only): a
+    # token left in ~/.ray by an earlier local ray.init() would keep the second node out.
+    os.environ["RAY_AUTH_MODE"] = "disabled"
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
     ray_cli = str(Path(sys.executable).parent / "ray")
     try:

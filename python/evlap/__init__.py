@@ -471,5 +471,8 @@ def score(scenario: Scenario, xs: np.ndarray, **space_options) -> tuple:
     (the in-process batch simulator; Ray workers call this on their share). ``space_options``:
     ``objective``, ``target_knots``, ``cap_knots``, ``shifts`` and ``robust`` as
     :func:`evaluate`'s; the core checks the array (2-D float64, finite, in the bounds)."""
-    r = _evlap.evaluate(scenario, np.ascontiguousarray(xs, dtype=np.float64), **space_options)
+    xs = np.ascontiguousarray(xs, dtype=np.float64)
+    if xs.ndim != 2:
+        raise ValueError(f"a population must be 2-D (n, dim), got shape {xs.shape}")
+    r = _evlap.evaluate(scenario, xs, **space_options)
     return r["cost_s"], r["feasible"], r["steps"]

@@ -38,6 +38,10 @@ RUN_KEYS = ("evals", "time_s", "seed", "population", "objective", "workers", "sh
             "robust_evals", "out_of_sample")
 
 
+class WorkerError(RuntimeError):
+    """A Ray worker could not be started (it could not load the scenario on its node)."""
+
+
 class _Worker:
     """A Ray actor holding one loaded scenario; races shares of populations."""
 
@@ -100,8 +104,16 @@ class RayEvaluator:
             ).remote(self._path, self.space_options)
             for i in range(count)
         ]
-        # Fail early (a scenario missing on a node, say) with the worker's own error.
-        ray.get([w.info.remote() for w in self.workers])
+        # Fail early, and clearly, when a worker cannot load the scenario (missing on its node,
+        # say): the actor's creation fails with the worker's own error.
+        try:
+            ray.get([w.info.remote() for w in self.workers])
+        except ray.exceptions.RayError as e:
+            self.shutdown()
+            lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+            cause = next((ln for ln in reversed(lines) if "Error:" in ln), lines[-1] if lines else "")
+            raise WorkerError(f"a Ray worker could not load {self._path} (the scenario and its "
+                              f"data files must be at the same path on every node): {cause}") from e
         space_keys = ("objective", "target_knots", "cap_knots", "shifts")
         self.dim = evlap.space(evlap.Scenario.load(self._path),
                                **{k: v for k, v in self.space_options.items()
@@ -181,7 +193,10 @@ class RayEvaluator:
 
     def shutdown(self):
         for w in self.workers:
-            self._ray.kill(w, no_restart=True)
+            try:
+                self._ray.kill(w, no_restart=True)
+            except Exception:
+                pass  # already gone
 
 
 def parse_duration(s: str) -> float:
@@ -199,6 +214,8 @@ def parse_duration(s: str) -> float:
 def _reachable(address: str, timeout_s: float = 5.0) -> Optional[str]:
     """None if ``host:port`` accepts a TCP connection, else why not."""
     host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        return "the address must be host:port (or auto, or local)"
     try:
         with socket.create_connection((host, int(port)), timeout=timeout_s):
             return None
@@ -285,14 +302,18 @@ def optimise(args) -> int:
             (out / "run.json").write_text(json.dumps(run, indent=1))
         options = {"objective": args.objective, "target_knots": args.target_knots,
                    "cap_knots": args.cap_knots, "shifts": args.shifts}
-        ev = RayEvaluator(args.scenario, options, workers=args.workers)
         robust, rev = None, None
-        if args.robust:
-            robust = {"finish_prob": args.finish_prob, "samples": args.samples,
-                      "evals": args.robust_evals, "out_of_sample": args.out_of_sample}
-            rev = RayEvaluator(args.scenario,
-                               {**options, "robust": evlap.robust_key(robust, args.seed)},
-                               workers=args.workers)
+        try:
+            ev = RayEvaluator(args.scenario, options, workers=args.workers)
+            if args.robust:
+                robust = {"finish_prob": args.finish_prob, "samples": args.samples,
+                          "evals": args.robust_evals, "out_of_sample": args.out_of_sample}
+                rev = RayEvaluator(args.scenario,
+                                   {**options, "robust": evlap.robust_key(robust, args.seed)},
+                                   workers=args.workers)
+        except WorkerError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return EXIT_INPUT
         line = _Line(args.evals, ev)
         t0 = time.monotonic()
         try:

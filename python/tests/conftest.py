@@ -10,6 +10,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+
+# The test cluster runs without Ray's token authentication, whatever this machine holds: a local
+# `ray.init()` leaves a token in ~/.ray/auth_token, after which a `ray start --head` turns token
+# authentication on and the second node cannot join (ray 2.60). Set for this process (the driver
+# of the in-process tests) and inherited by every `ray` and `python -m evlap.ray` it starts; the
+# cluster listens on loopback addresses only.
+os.environ["RAY_AUTH_MODE"] = "disabled"
 SCENARIOS = ROOT / "scenarios"
 
 

@@ -141,6 +141,11 @@ def test_bad_decision_vectors_are_clear_errors(lap_sc, make, error, match):
         evlap.evaluate(lap_sc, make(sp), objective="lap")
 
 
+def test_score_wants_a_population(lap_sc):
+    with pytest.raises(ValueError, match="2-D"):
+        evlap.score(lap_sc, np.zeros(3), objective="lap")
+
+
 def test_the_core_checks_arrays_too(lap_sc):
     sp = evlap.space(lap_sc, objective="lap")
     xs = sp.lower[None, :].copy()

@@ -215,3 +215,16 @@ def test_robust_without_uncertainty_is_exit_2(lap_scenario_path, tmp_path):
     assert r.returncode == 2 and "[uncertainty]" in r.stderr
     r = _cli("optimise", str(lap_scenario_path), "--evals", "50", "--samples", "4")
     assert r.returncode == 2 and "need --robust" in r.stderr
+
+
+def test_a_scenario_a_worker_cannot_load_is_a_clear_error(connected, tmp_path):
+    from evlap.ray import WorkerError
+
+    with pytest.raises(WorkerError, match="could not load .*nope.toml.*no such scenario file"):
+        RayEvaluator(tmp_path / "nope.toml", {"objective": "lap"})
+
+
+def test_a_malformed_address_is_exit_2(lap_scenario_path, tmp_path):
+    r = _cli("optimise", str(lap_scenario_path), "--address", "nohost", "--evals", "50",
+             "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "host:port" in r.stderr
