@@ -304,8 +304,8 @@ def optimise(
     optimum, a plan that counts on ``finish_prob`` of the scenario's sampled cars, and assesses
     both plans on fresh cars: ``Optimised.robust``. Its generations are raced by
     ``robust_evaluator`` if given (which must race the robust objective, as
-    ``score(..., robust=(finish_prob, samples, seed))`` does), else in process; its checkpoints
-    go to ``checkpoint_dir + "_robust"``."""
+    ``score(..., robust=robust_key(robust, seed))`` does), else in process; its checkpoints
+    go to ``checkpoint_dir + "_robust"``, and its progress rows carry ``"search": "robust"``."""
     opts = dict(objective=objective, target_knots=target_knots, cap_knots=cap_knots,
                 shifts=shifts)
     r = None
@@ -363,7 +363,7 @@ def optimise(
                 seed,
                 population,
                 None if checkpoint_dir is None else str(checkpoint_dir) + "_robust",
-                progress,
+                None if progress is None else (lambda row: progress({**row, "search": "robust"})),
                 robust_evaluator,
                 int(r["out_of_sample"]),
                 **opts,

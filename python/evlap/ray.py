@@ -232,21 +232,28 @@ def _mmss(t: float) -> str:
 class _Line:
     """The progress line: phase, candidates, rate, best, workers in use."""
 
-    def __init__(self, evals: Optional[int], evaluator: RayEvaluator, stream=sys.stderr):
+    def __init__(self, evals: Optional[int], evaluator: RayEvaluator, stream=sys.stderr,
+                 robust_evals: Optional[int] = None):
         self.evals, self.ev, self.stream = evals, evaluator, stream
-        self.t0 = time.monotonic()
+        self.robust_evals, self.robust_started = robust_evals, False
         self.last = 0.0
 
     def __call__(self, row: dict):
         now = time.monotonic()
+        if row.get("search") == "robust" and not self.robust_started:
+            # The robust search keeps its own count, from 0, against its own budget.
+            self.robust_started, self.last = True, 0.0
+            self.stream.write("\n")
         if now - self.last < 0.5 and row["phase"] != "done":
             return
         self.last = now
-        rate = row["evaluations"] / max(now - self.t0, 1e-9)
-        of = f"/{self.evals}" if self.evals else ""
+        total = self.robust_evals if self.robust_started else self.evals
+        rate = row["evaluations"] / max(row["elapsed_s"], 1e-3)
+        of = f"/{total}" if total else ""
+        phase = f"robust {row['phase']}" if self.robust_started else row["phase"]
         flag = "" if row["best_feasible"] else " (infeasible)"
         self.stream.write(
-            f"\r{row['phase']:>8} {row['evaluations']}{of} cand {rate:.0f} cand/s "
+            f"\r{phase:>8} {row['evaluations']}{of} cand {rate:.0f} cand/s "
             f"best {_mmss(row['best_cost_s'])}{flag} workers {len(self.ev.workers)}"
             f"{f' resent {self.ev.resent}' if self.ev.resent else ''}   "
         )
@@ -314,7 +321,7 @@ def optimise(args) -> int:
         except WorkerError as e:
             print(f"error: {e}", file=sys.stderr)
             return EXIT_INPUT
-        line = _Line(args.evals, ev)
+        line = _Line(args.evals, ev, robust_evals=args.robust_evals if args.robust else None)
         t0 = time.monotonic()
         try:
             res = evlap.optimise(scenario, evals=args.evals, time_s=args.time_s, seed=args.seed,
