@@ -5,20 +5,18 @@ use std::path::PathBuf;
 
 use evlap::io::InputError;
 use evlap::opt::assess::{
-    Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess as assess_plan, failure_mode, robust_seeds,
-    sample_cars,
+    Assessment, OUT_OF_SAMPLE_INDEX, Robust, SampleRow, assess as assess_plan, failure_mode,
+    robust_seeds, sample_cars,
 };
 use evlap::opt::search::{SearchSettings, search_with};
 use evlap::opt::strategy::RaceStrategy;
 use evlap::sim::race::RaceRules;
 use numpy::PyArray1;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::search::{
-    PyEvaluator, PyProgress, Raised, check_population, evaluator_of, problem_space, race_problem,
-};
+use crate::search::{Callbacks, check_population, problem_space, race_problem};
 use crate::{Scenario, input_error};
 
 /// Cars raced per batch, as `evlap assess`.
@@ -39,6 +37,32 @@ fn uncertainty(
             ),
         )
     })
+}
+
+/// `plan` raced on `count` cars of stream `seed` from index `first`, as `evlap assess` races
+/// them.
+fn race_cars(
+    sc: &evlap::io::Scenario,
+    rules: &RaceRules,
+    u: &evlap::model::uncertainty::Uncertainty,
+    plan: &RaceStrategy,
+    seed: u64,
+    first: u64,
+    count: usize,
+) -> Result<(Assessment, Vec<SampleRow>), evlap::sim::batch::BatchError> {
+    assess_plan(
+        &sc.car,
+        &sc.track,
+        &sc.kernel(),
+        rules,
+        u,
+        plan,
+        seed,
+        first,
+        count,
+        CHUNK,
+        &|_| {},
+    )
 }
 
 /// The robust objective: `samples` cars of stream `seed` (from index 0), which every candidate
@@ -85,23 +109,8 @@ pub fn assess<'py>(
     }
     let rules = sc.race;
     let strategy = crate::sim::load_strategy(py, sc, &strategy_path, rules.attacks)?;
-    let kernel = sc.kernel();
     let (report, rows) = py
-        .detach(|| {
-            assess_plan(
-                &sc.car,
-                &sc.track,
-                &kernel,
-                &rules,
-                &u,
-                &strategy,
-                seed,
-                first_index,
-                samples,
-                CHUNK,
-                &|_| {},
-            )
-        })
+        .detach(|| race_cars(sc, &rules, &u, &strategy, seed, first_index, samples))
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let d = PyDict::new(py);
     d.set_item(
@@ -124,9 +133,7 @@ pub fn assess<'py>(
         "counts",
         PyArray1::from_vec(py, rows.iter().map(|r| r.race.outcome.feasible()).collect()),
     )?;
-    let col = |f: &dyn Fn(&evlap::opt::assess::SampleRow) -> f64| {
-        PyArray1::from_vec(py, rows.iter().map(f).collect())
-    };
+    let col = |f: &dyn Fn(&SampleRow) -> f64| PyArray1::from_vec(py, rows.iter().map(f).collect());
     d.set_item("race_time_s", col(&|r| r.race.outcome.total_time_s))?;
     d.set_item("max_breaker_heat", col(&|r| r.race.max_breaker_heat))?;
     let attacks = rows
@@ -208,14 +215,7 @@ pub fn robust_search(
     }
     let robust = robust_cars(py, sc, &rules, finish_prob, samples, seed)?;
     let u = uncertainty(py, sc)?;
-    let progress = PyProgress {
-        callable: progress,
-        raised: Raised::default(),
-    };
-    let remote = evaluator.map(|callable| PyEvaluator {
-        callable,
-        raised: Raised::default(),
-    });
+    let calls = Callbacks::new(progress, evaluator);
     let settings = SearchSettings {
         population,
         checkpoint_dir,
@@ -223,11 +223,11 @@ pub fn robust_search(
     };
     let det = space.decode(&x);
     let run = || -> Result<serde_json::Value, String> {
-        let mut problem = race_problem(sc, rules, space, &progress);
+        let mut problem = race_problem(sc, rules, space, &calls.progress);
         problem.robust = Some(robust);
         problem.set_phase("robust");
         let seeds = robust_seeds(&problem.space, &det);
-        let result = search_with(&problem, &seeds, &settings, evaluator_of(remote.as_ref()))
+        let result = search_with(&problem, &seeds, &settings, calls.evaluator())
             .map_err(|e| e.to_string())?;
         let best = result
             .log
@@ -235,23 +235,10 @@ pub fn robust_search(
             .clone()
             .ok_or("the robust search evaluated nothing")?;
         let plan = problem.space.decode(&best.x);
-        let kernel = sc.kernel();
         let oos = |s: &RaceStrategy| {
-            assess_plan(
-                &sc.car,
-                &sc.track,
-                &kernel,
-                &rules,
-                &u,
-                s,
-                seed,
-                OUT_OF_SAMPLE_INDEX,
-                out_of_sample,
-                CHUNK,
-                &|_| {},
-            )
-            .map(|(a, _)| a)
-            .map_err(|e| e.to_string())
+            race_cars(sc, &rules, &u, s, seed, OUT_OF_SAMPLE_INDEX, out_of_sample)
+                .map(|(a, _)| a)
+                .map_err(|e| e.to_string())
         };
         let nominal = |s: &RaceStrategy| crate::sim::run_race(sc, s, &rules).1.total_time_s;
         let note = format!(
@@ -275,13 +262,5 @@ pub fn robust_search(
         }))
     };
     let result = py.detach(run);
-    if let Some(e) = remote.as_ref().and_then(|r| r.raised.take()) {
-        return Err(e);
-    }
-    if let Some(e) = progress.raised.take() {
-        return Err(e);
-    }
-    result
-        .map(|v| v.to_string())
-        .map_err(PyRuntimeError::new_err)
+    calls.finish(result.map(|v| v.to_string()))
 }

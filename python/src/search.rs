@@ -240,23 +240,23 @@ fn bound_settings(
 
 /// A Python error raised inside a callback, kept to be raised again once the search returns.
 #[derive(Default)]
-pub(crate) struct Raised(Mutex<Option<PyErr>>);
+struct Raised(Mutex<Option<PyErr>>);
 
 impl Raised {
-    pub(crate) fn keep(&self, e: PyErr) {
+    fn keep(&self, e: PyErr) {
         self.0.lock().expect("error slot").get_or_insert(e);
     }
 
-    pub(crate) fn take(&self) -> Option<PyErr> {
+    fn take(&self) -> Option<PyErr> {
         self.0.lock().expect("error slot").take()
     }
 }
 
 /// The evaluator seam on the Python side: each population is handed to `callable(xs)` (an
 /// `(n, dim)` float64 array), which returns `(costs, feasible, steps)`.
-pub(crate) struct PyEvaluator {
-    pub(crate) callable: Py<PyAny>,
-    pub(crate) raised: Raised,
+struct PyEvaluator {
+    callable: Py<PyAny>,
+    raised: Raised,
 }
 
 impl Evaluator for PyEvaluator {
@@ -289,8 +289,8 @@ impl Evaluator for PyEvaluator {
 /// Progress on the Python side: `callable(dict)` after every batch with `evaluations`,
 /// `best_cost_s`, `best_feasible`, `phase`, `elapsed_s`.
 pub(crate) struct PyProgress {
-    pub(crate) callable: Option<Py<PyAny>>,
-    pub(crate) raised: Raised,
+    callable: Option<Py<PyAny>>,
+    raised: Raised,
 }
 
 impl Progress for PyProgress {
@@ -353,14 +353,7 @@ pub fn optimise(
             "time_s must be > 0, got {t}"
         )));
     }
-    let progress = PyProgress {
-        callable: progress,
-        raised: Raised::default(),
-    };
-    let remote = evaluator.map(|callable| PyEvaluator {
-        callable,
-        raised: Raised::default(),
-    });
+    let calls = Callbacks::new(progress, evaluator);
     let settings = SearchSettings {
         population,
         max_evaluations: evals,
@@ -368,15 +361,58 @@ pub fn optimise(
         checkpoint_dir,
         ..SearchSettings::evaluations(seed, 0)
     };
-    let result =
-        py.detach(|| run_search(sc, rules, sp, settings, &progress, remote.as_ref(), bound));
-    if let Some(e) = remote.as_ref().and_then(|r| r.raised.take()) {
-        return Err(e);
+    let result = py.detach(|| {
+        run_search(
+            sc,
+            rules,
+            sp,
+            settings,
+            &calls.progress,
+            calls.evaluator(),
+            bound,
+        )
+    });
+    calls.finish(result)
+}
+
+/// A search's Python callbacks: its progress and, if given, its evaluator.
+pub(crate) struct Callbacks {
+    pub(crate) progress: PyProgress,
+    remote: Option<PyEvaluator>,
+}
+
+impl Callbacks {
+    pub(crate) fn new(progress: Option<Py<PyAny>>, evaluator: Option<Py<PyAny>>) -> Self {
+        Self {
+            progress: PyProgress {
+                callable: progress,
+                raised: Raised::default(),
+            },
+            remote: evaluator.map(|callable| PyEvaluator {
+                callable,
+                raised: Raised::default(),
+            }),
+        }
     }
-    if let Some(e) = progress.raised.take() {
-        return Err(e);
+
+    /// The evaluator of the search: the Python callable, else the batch simulator in process.
+    pub(crate) fn evaluator(&self) -> &dyn Evaluator {
+        match &self.remote {
+            Some(r) => r,
+            None => &InProcess,
+        }
     }
-    result.map_err(PyRuntimeError::new_err)
+
+    /// The search's result, or first the exception a callback raised during it.
+    pub(crate) fn finish<T>(self, result: Result<T, String>) -> PyResult<T> {
+        if let Some(e) = self.remote.as_ref().and_then(|r| r.raised.take()) {
+            return Err(e);
+        }
+        if let Some(e) = self.progress.raised.take() {
+            return Err(e);
+        }
+        result.map_err(PyRuntimeError::new_err)
+    }
 }
 
 /// The swarm's smallest population.
@@ -387,21 +423,13 @@ pub(crate) fn check_population(population: usize) -> PyResult<()> {
     Ok(())
 }
 
-/// The evaluator of a search: the Python callable, else the batch simulator in process.
-pub(crate) fn evaluator_of(remote: Option<&PyEvaluator>) -> &dyn Evaluator {
-    match remote {
-        Some(r) => r,
-        None => &InProcess,
-    }
-}
-
 fn run_search(
     sc: &evlap::io::Scenario,
     rules: RaceRules,
     space: StrategySpace,
     mut settings: SearchSettings,
     progress: &dyn Progress,
-    remote: Option<&PyEvaluator>,
+    evaluator: &dyn Evaluator,
     use_bound: bool,
 ) -> Result<String, String> {
     let t0 = std::time::Instant::now();
@@ -424,7 +452,7 @@ fn run_search(
             search_anyway: false,
             bound: solved.as_ref().and_then(|b| b.solution.as_ref()),
         },
-        evaluator_of(remote),
+        evaluator,
     )
     .map_err(err)?;
     let o = match found {
