@@ -10,6 +10,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+
+# The test cluster runs without Ray's token authentication, whatever this machine holds: a local
+# `ray.init()` leaves a token in ~/.ray/auth_token, after which a `ray start --head` turns token
+# authentication on and the second node cannot join (ray 2.60). Set for this process (the driver
+# of the in-process tests) and inherited by every `ray` and `python -m evlap.ray` it starts; the
+# cluster listens on loopback addresses only.
+os.environ["RAY_AUTH_MODE"] = "disabled"
 SCENARIOS = ROOT / "scenarios"
 
 
@@ -22,6 +29,19 @@ def lap_scenario_path() -> Path:
 @pytest.fixture(scope="session")
 def race_scenario_path() -> Path:
     return SCENARIOS / "kv40-race.toml"
+
+
+@pytest.fixture(scope="session")
+def evlap_bin() -> Path:
+    """The `evlap` command of this checkout (``$EVLAP_BIN``, else the newer of
+    target/release/evlap and target/debug/evlap: CI's `cargo test` builds the latter first), to
+    check that the package gives the CLI's numbers."""
+    if os.environ.get("EVLAP_BIN"):
+        return Path(os.environ["EVLAP_BIN"])
+    found = [p for p in (ROOT / "target/release/evlap", ROOT / "target/debug/evlap") if p.is_file()]
+    if not found:
+        pytest.fail("no evlap binary: build it with `cargo build` (or set EVLAP_BIN)")
+    return max(found, key=lambda p: p.stat().st_mtime)
 
 
 def _free_port() -> int:
