@@ -453,6 +453,141 @@ fn calibrate_command_writes_a_scenario_that_replays_the_log() {
     assert_eq!(code, 0, "{stderr}");
     let svg = std::fs::read_to_string(out.join("residuals_testday.svg")).unwrap();
     assert!(svg.contains("replayed"));
+    // Without --uncertainty the [uncertainty] table is the scenario's, line for line.
+    let table = |t: &str| t[t.find("\n[uncertainty]").unwrap()..].to_string();
+    let shipped = std::fs::read_to_string(common::root().join("scenarios/kv40-race.toml")).unwrap();
+    assert_eq!(table(&text), table(&shipped));
+    uncertainty_from_the_calibration(&csv, &map, dir.path(), p);
+}
+
+/// `--uncertainty`: the fitted parameters' spreads become normals with the calibration's σ
+/// about the fitted values, truncated to the physical range; the others keep the scenario's;
+/// `assess` runs on the result.
+fn uncertainty_from_the_calibration(csv: &Path, map: &Path, dir: &Path, p: &serde_json::Value) {
+    use evlap::model::uncertainty::{Dist, Param as U};
+    let out = dir.join("cal_u");
+    let (code, stdout, stderr) = common::evlap(&[
+        "calibrate",
+        "scenarios/kv40-race.toml",
+        csv.to_str().unwrap(),
+        "--columns",
+        map.to_str().unwrap(),
+        "--gps-origin",
+        "34.8450312,136.5386449,-0.9",
+        "--uncertainty",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let cal = Scenario::load(&out.join("calibrated.toml")).unwrap();
+    let (u, shipped) = (
+        cal.uncertainty.as_ref().unwrap(),
+        kv40().uncertainty.unwrap(),
+    );
+    let dist = |u: &evlap::model::uncertainty::Uncertainty, k: U| {
+        u.dists
+            .iter()
+            .find(|(q, _)| *q == k)
+            .map(|(_, d)| *d)
+            .unwrap()
+    };
+    let value = |name: &str| p[name]["value"].as_f64().unwrap();
+    let sigma = |name: &str| p[name]["sigma"].as_f64().unwrap();
+    for (k, name, mean, sd) in [
+        (U::DragAreaM2, "cda_m2", value("cda_m2"), sigma("cda_m2")),
+        (U::RollingResistance, "crr", value("crr"), sigma("crr")),
+        (
+            U::CellCapacityScale,
+            "cell_capacity_ah",
+            1.0,
+            sigma("cell_capacity_ah") / value("cell_capacity_ah"),
+        ),
+        (
+            U::CellResistanceScale,
+            "cell_resistance_factor",
+            1.0,
+            sigma("cell_resistance_factor") / value("cell_resistance_factor"),
+        ),
+    ] {
+        let (lo, hi) = k.physical_range();
+        match dist(u, k) {
+            Dist::Normal {
+                mean: m,
+                sd: s,
+                lo: l,
+                hi: h,
+            } => {
+                assert!(
+                    (m / mean - 1.0).abs() < 1e-4,
+                    "{name}: mean {m} against {mean}"
+                );
+                assert!((s / sd - 1.0).abs() < 2e-3, "{name}: σ {s} against {sd}");
+                assert_eq!((l, h), (lo, hi), "{name}");
+                let Dist::Normal { sd: old, .. } = dist(&shipped, k) else {
+                    panic!("kv40 ships a normal for {name}");
+                };
+                assert!(
+                    s < 0.5 * old,
+                    "{name}: σ {s} is not narrower than the shipped {old}"
+                );
+            }
+            d => panic!("{name}: {d:?}"),
+        }
+    }
+    for k in [
+        U::BreakerTripMultiple,
+        U::MassKg,
+        U::AmbientC,
+        U::DriverDelayS,
+    ] {
+        assert_eq!(
+            dist(u, k),
+            dist(&shipped, k),
+            "{k:?} keeps the scenario's spread"
+        );
+    }
+    let text = std::fs::read_to_string(out.join("calibrated.toml")).unwrap();
+    assert!(
+        text.contains("drag_area_m2 = { dist = \"normal\", sd = "),
+        "{text}"
+    );
+    assert!(
+        text.contains("CALIBRATED from testday.csv: cda_m2 σ"),
+        "{text}"
+    );
+    // assess runs on it (a constant 50 km/h plan, a few cars).
+    let lap = cal.track.length_m;
+    let plan = evlap::sim::RaceStrategy {
+        shift: cal.strategy.shift.clone(),
+        target: evlap::sim::KnotProfile {
+            distance_m: vec![0.0, lap],
+            values: vec![50.0 / 3.6; 2],
+        },
+        current_cap: None,
+        attacks: vec![Default::default(); cal.race.attacks],
+    };
+    let plan_path = dir.join("plan.toml");
+    std::fs::write(
+        &plan_path,
+        evlap::io::strategy_file::strategy_toml(&plan, "constant 50 km/h"),
+    )
+    .unwrap();
+    let (code, stdout, stderr) = common::evlap(&[
+        "assess",
+        out.join("calibrated.toml").to_str().unwrap(),
+        "--strategy",
+        plan_path.to_str().unwrap(),
+        "--samples",
+        "8",
+        "--json",
+        "--no-plots",
+        "--out",
+        dir.join("assess").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(j["samples"], 8, "{j}");
 }
 
 /// A coast-down log on a straight road of 0.2 % grade with a 1 m/s wind along it: six runs from

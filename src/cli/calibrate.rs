@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use evlap::io::calibrated::{Edit, rewrite};
+use evlap::io::calibrated::{Edit, rewrite, set_in_table};
 use evlap::io::log::{ColumnMap, Log, read_log};
 use evlap::io::{InputError, Scenario, results, tables};
 use evlap::opt::calibrate::fit::{Calibration, FitSet, calibrate, replays};
@@ -51,6 +51,13 @@ pub struct Args {
     /// Length of a force-balance window, s.
     #[arg(long, default_value_t = 20.0)]
     window_s: f64,
+    /// Replace the scenario's `[uncertainty]` spread of each fitted parameter in calibrated.toml
+    /// by the calibration's: a normal about the fitted value with its σ, truncated to the
+    /// parameter's physical range (C_d·A, C_rr, mass; the cells' capacity and resistance as
+    /// relative σ on `cell_capacity_scale` / `cell_resistance_scale`). Parameters not fitted keep
+    /// the scenario's spread.
+    #[arg(long)]
+    uncertainty: bool,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -242,6 +249,81 @@ fn edits(sc: &Scenario, cal: &Calibration, sources: &str, cell_csv: Option<&Path
     out
 }
 
+/// The `[uncertainty]` key that carries a calibrated parameter's spread, and the σ in that key's
+/// terms (the capacity and resistance keys are factors about the calibrated cell: relative σ).
+/// The drivetrain factor has no key.
+fn uncertainty_key(p: Param) -> Option<evlap::model::uncertainty::Param> {
+    use evlap::model::uncertainty::Param as U;
+    match p {
+        Param::Cda => Some(U::DragAreaM2),
+        Param::Crr => Some(U::RollingResistance),
+        Param::Mass => Some(U::MassKg),
+        Param::Capacity => Some(U::CellCapacityScale),
+        Param::Resistance => Some(U::CellResistanceScale),
+        Param::Drivetrain => None,
+    }
+}
+
+/// The `[uncertainty]` entries for calibrated.toml: with `all` (`--uncertainty`), every fitted
+/// parameter's spread becomes a normal with the calibration's σ, truncated to the physical range;
+/// without it, only those whose fitted value falls outside the scenario's own truncation (where
+/// the old spread would not load about the new value), each with a note.
+fn uncertainty_entries(
+    sc: &Scenario,
+    cal: &Calibration,
+    sources: &str,
+    all: bool,
+) -> (Vec<(&'static str, String, String)>, Vec<String>) {
+    let (mut entries, mut notes) = (Vec::new(), Vec::new());
+    let spec = sc.file.uncertainty.as_ref();
+    for (p, e) in &cal.fitted {
+        let Some(u) = uncertainty_key(*p) else {
+            continue;
+        };
+        let relative = matches!(p, Param::Capacity | Param::Resistance);
+        let sd = if relative {
+            e.sigma / e.value.abs()
+        } else {
+            e.sigma
+        };
+        let old = spec.and_then(|s| s.get(u));
+        // A normal or triangular centred by default on the nominal value moves with it.
+        let (lo, hi) = u.physical_range();
+        let stranded = !relative
+            && old.is_some_and(|d| {
+                d.dist != "uniform"
+                    && d.mean.or(d.mode).is_none()
+                    && !(d.min.unwrap_or(lo)..=d.max.unwrap_or(hi)).contains(&e.value)
+            });
+        if !(all || stranded) || !sd.is_finite() {
+            continue;
+        }
+        if stranded && !all {
+            notes.push(format!(
+                "uncertainty.{}: the fitted {} {} lies outside the scenario's spread; calibrated.toml carries the calibration's σ for it instead (--uncertainty does this for every fitted parameter)",
+                u.key(),
+                p.name(),
+                fmt(e.value)
+            ));
+        }
+        let was = old.map_or("none".to_string(), |d| {
+            toml::to_string(d)
+                .map(|t| t.trim().replace('\n', ", "))
+                .unwrap_or_default()
+        });
+        entries.push((
+            u.key(),
+            format!("{{ dist = \"normal\", sd = {:.3e} }}", sd),
+            format!(
+                "CALIBRATED from {sources}: {} σ{} about the fitted value, truncated to the physical range [{lo}, {hi}] (scenario's spread: {was})",
+                p.name(),
+                if relative { " (relative)" } else { "" },
+            ),
+        ));
+    }
+    (entries, notes)
+}
+
 /// The scenario's cell table with its resistance scaled, as CSV.
 fn scaled_cell_csv(sc: &Scenario, factor: f64, sources: &str) -> String {
     let b = &sc.car.battery;
@@ -310,6 +392,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         1,
     );
+    let (entries, replaced) = uncertainty_entries(&sc, &cal, &sources, a.uncertainty);
+    notes.extend(replaced);
+    let text = set_in_table(&text, "uncertainty", &entries);
     let toml_path = a.out.join("calibrated.toml");
     results::write_atomic(&toml_path, text.as_bytes())?;
     Scenario::load(&toml_path).context("the calibrated scenario does not load (a bug)")?;

@@ -101,3 +101,83 @@ fn path_value(line: &str) -> Option<String> {
     let end = rest.find(q)?;
     Some(rest[..end].to_string())
 }
+
+/// `text` (a scenario file) with `key = value   # comment` set in the table `[section]`: a key
+/// already there is replaced (its old line kept as a comment), a missing key is added after the
+/// table's last entry, and a missing table is added at the end of the file.
+pub fn set_in_table(text: &str, section: &str, entries: &[(&str, String, String)]) -> String {
+    let line_of = |(k, v, c): &(&str, String, String)| format!("{k} = {v}   # {c}\n");
+    let mut out = String::new();
+    let mut current = String::new();
+    let mut done = vec![false; entries.len()];
+    // Where the table's last entry ends in `out` (new keys go there).
+    let mut table_end = None::<usize>;
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            current = trimmed
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string();
+        }
+        let key = trimmed
+            .split('=')
+            .next()
+            .map(str::trim)
+            .filter(|_| trimmed.contains('=') && !trimmed.starts_with('#'));
+        if current == section {
+            if let Some(i) = key.and_then(|k| entries.iter().position(|e| e.0 == k)) {
+                out.push_str(&format!("# before calibration: {trimmed}\n"));
+                out.push_str(&line_of(&entries[i]));
+                done[i] = true;
+                table_end = Some(out.len());
+                continue;
+            }
+            out.push_str(line);
+            out.push('\n');
+            if key.is_some() || trimmed.starts_with('[') {
+                table_end = Some(out.len());
+            }
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    let missing: String = entries
+        .iter()
+        .zip(&done)
+        .filter(|(_, d)| !**d)
+        .map(|(e, _)| line_of(e))
+        .collect();
+    match table_end {
+        Some(at) => out.insert_str(at, &missing),
+        None if !missing.is_empty() => {
+            out.push_str(&format!("\n[{section}]\n"));
+            out.push_str(&missing);
+        }
+        None => {}
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_key_is_replaced_added_or_given_its_table() {
+        let text = "a = 1\n\n[u]\nx = 1   # old\n# note\ny = 2\n\n[v]\nz = 3\n";
+        let e = |k: &'static str, v: &str| (k, v.to_string(), "new".to_string());
+        let out = set_in_table(text, "u", &[e("x", "5"), e("w", "6")]);
+        assert_eq!(
+            out,
+            "a = 1\n\n[u]\n# before calibration: x = 1   # old\nx = 5   # new\n# note\ny = 2\nw = 6   # new\n\n[v]\nz = 3\n"
+        );
+        let out = set_in_table("a = 1\n", "u", &[e("x", "5")]);
+        assert_eq!(out, "a = 1\n\n[u]\nx = 5   # new\n");
+        assert_eq!(set_in_table(text, "u", &[]), text);
+    }
+}

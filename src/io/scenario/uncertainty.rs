@@ -109,7 +109,8 @@ fn default_cell_per_k() -> f64 {
 }
 
 impl UncertaintySpec {
-    fn get(&self, p: Param) -> Option<&DistSpec> {
+    /// The distribution written for `p`, if any.
+    pub fn get(&self, p: Param) -> Option<&DistSpec> {
         match p {
             Param::BreakerTripMultiple => self.breaker_ultimate_trip_multiple.as_ref(),
             Param::BreakerFastTau => self.breaker_fast_time_constant_s.as_ref(),

@@ -44,6 +44,14 @@ impl FitSet {
                 }
             }
         }
+        // The force balance is homogeneous in (η_f, m, C_d·A): scaling all three scales every
+        // residual, so together they fit to zero. One of them has to be known.
+        if f.cda && f.mass && f.drivetrain {
+            return Err(
+                "cda, mass and drivetrain cannot be fitted together: scaling all three leaves the force balance balanced (it fits them to zero). Weigh the car and leave mass out, or leave drivetrain out"
+                    .into(),
+            );
+        }
         Ok(f)
     }
 
@@ -233,4 +241,18 @@ pub fn replays(sc: &Scenario, logs: &[Prepared], values: &Values) -> Vec<Replay>
     logs.iter()
         .map(|p| replay(sc, p, values, start_soc(sc)))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fit_set_that_cannot_be_identified_is_refused() {
+        assert!(FitSet::parse("cda,crr,mass,drivetrain").is_err());
+        let f = FitSet::parse("cda,crr,drivetrain,battery").unwrap();
+        assert!(f.cda && f.crr && f.drivetrain && f.battery && !f.mass);
+        assert!(FitSet::parse("crr,mass,drivetrain").is_ok());
+        assert!(FitSet::parse("cda,wheel").is_err());
+    }
 }
