@@ -296,3 +296,68 @@ fn the_robust_plan_counts_more_often_than_the_deterministic_one_out_of_sample() 
         "seed 77: robust {rob:?} against deterministic {det:?}"
     );
 }
+
+/// The driver's reaction delay τ is a first-order lag on the current demand, `τ ḋ = u − d`,
+/// stepped by backward Euler (`d ← d + (u − d)·h/(τ + h)`). From a standing start the PID's
+/// demand `u` sits at its maximum, so the lagged demand is `u (1 − (1 + h/τ)⁻ⁿ)` after `n`
+/// steps exactly, and within `h/τ` of the continuous `u (1 − e^(−t/τ))`; a delay of 0 leaves the
+/// demand as the nominal car's, bit for bit.
+#[test]
+fn the_reaction_delay_lags_the_demand_as_a_first_order_lag() {
+    use evlap::model::plant::{Plant, PlantLane};
+    use evlap::sim::step::{Lane, LaneState, step};
+    let sc = common::shipped("kv40-race.toml");
+    let kernel = sc.kernel();
+    let h = kernel.dt_s;
+    let start = evlap::sim::LapStart {
+        speed_mps: 0.0,
+        ..sc.start
+    };
+    let strategy = sc.strategy_at_kmh(60.0);
+    let lane_with = |tau_s: f64| {
+        let mut lane = Lane::new(&sc.car, &sc.car.params);
+        let plant = Plant {
+            reaction_delay_s: tau_s,
+            ..Plant::nominal(&sc.car)
+        };
+        lane.plant = Some(PlantLane::new(&plant, h));
+        lane
+    };
+    let demands = |lane: &Lane, n: usize| -> Vec<f64> {
+        let mut st = LaneState::start(&sc.car, &strategy, &start);
+        (0..n)
+            .map(|_| step(&sc.car, &sc.track, &kernel, lane, &strategy, &mut st).demand_a)
+            .collect()
+    };
+    let tau = 0.5;
+    let n = (3.0 * tau / h).ceil() as usize;
+    let nominal = demands(&Lane::new(&sc.car, &sc.car.params), n);
+    let u = sc.car.driver.max_current_a;
+    assert!(
+        nominal.iter().all(|&d| d == u),
+        "saturated from standstill: {nominal:?}"
+    );
+    let zero = demands(&lane_with(0.0), n);
+    assert!(
+        zero.iter()
+            .zip(&nominal)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+    let lagged = demands(&lane_with(tau), n);
+    for (k, d) in lagged.iter().enumerate() {
+        let steps = (k + 1) as f64;
+        let discrete = u * (1.0 - (1.0 + h / tau).powf(-steps));
+        assert!(
+            (d - discrete).abs() <= 1e-9 * u,
+            "step {k}: {d} against {discrete}"
+        );
+        let continuous = u * (1.0 - (-steps * h / tau).exp());
+        assert!(
+            (d - continuous).abs() <= u * h / tau,
+            "step {k}: {d} against {continuous}"
+        );
+    }
+    // After τ the demand has come 1 − e⁻¹ ≈ 63 % of the way.
+    let at_tau = lagged[(tau / h).round() as usize - 1] / u;
+    assert!((at_tau - (1.0 - (-1.0f64).exp())).abs() < 0.03, "{at_tau}");
+}
