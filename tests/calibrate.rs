@@ -14,7 +14,7 @@ use evlap::io::tables::read_profile;
 use evlap::model::table::Table1;
 use evlap::opt::calibrate::fit::{FitSet, calibrate};
 use evlap::opt::calibrate::position::{Centreline, GpsFrame, Road, positions, sin_grades};
-use evlap::opt::calibrate::{Param, Prepared, prepare};
+use evlap::opt::calibrate::{Param, Prepared, Subject, prepare};
 use evlap::sim::{LapStart, run_lap};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -243,10 +243,20 @@ fn spoil(sc: &Scenario, line: &Centreline, s: &Synthetic, seed: u64, path: &Path
     log
 }
 
+/// The scenario as the calibration sees it.
+fn subject(sc: &Scenario) -> Subject<'_> {
+    Subject {
+        car: &sc.car,
+        track: &sc.track,
+        shift: &sc.strategy.shift,
+        initial_soc: sc.start.soc,
+    }
+}
+
 fn prepared(sc: &Scenario, line: &Centreline, log: Log) -> Prepared {
     let pos = positions(&log, Road::Track, &sc.track, Some(line), Some(&SUZUKA)).unwrap();
     let sin = sin_grades(Road::Track, &sc.track, &pos);
-    prepare(sc, log, pos, sin)
+    prepare(&subject(sc), log, pos, sin)
 }
 
 const WINDOW_S: f64 = 20.0;
@@ -283,7 +293,13 @@ fn recovers_the_true_car_and_sigma_covers_the_error() {
     let mut cda_within_5 = 0;
     for seed in 0..seeds {
         let log = spoil(&sc, &line, &syn, seed, Path::new("synthetic.csv"));
-        let cal = calibrate(&sc, &[prepared(&sc, &line, log)], DEFAULT_FIT, WINDOW_S).unwrap();
+        let cal = calibrate(
+            &subject(&sc),
+            &[prepared(&sc, &line, log)],
+            DEFAULT_FIT,
+            WINDOW_S,
+        )
+        .unwrap();
         for (k, (p, e)) in cal.fitted.iter().enumerate() {
             let err = e.value - truth_of(*p);
             if seed == 0 {

@@ -12,7 +12,7 @@ use evlap::opt::calibrate::position::{
     Centreline, GpsFrame, PositionSource, Road, positions, sin_grades,
 };
 use evlap::opt::calibrate::replay::Replay;
-use evlap::opt::calibrate::{Param, Prepared, prepare};
+use evlap::opt::calibrate::{LogError, Param, Prepared, Subject, prepare};
 use evlap::plot::calibration::ResidualPlot;
 use serde::Serialize;
 use serde_json::{Map, Value, json};
@@ -103,6 +103,24 @@ pub fn parse_frame(s: &str) -> Result<GpsFrame, String> {
     }
 }
 
+/// What the calibration needs of the scenario: its car, track, shift thresholds and initial SOC.
+pub fn subject(sc: &Scenario) -> Subject<'_> {
+    Subject {
+        car: &sc.car,
+        track: &sc.track,
+        shift: &sc.strategy.shift,
+        initial_soc: sc.start.soc,
+    }
+}
+
+/// A log the calibration cannot use, as bad input (exit 2).
+pub fn bad_log(e: LogError) -> InputError {
+    match e.location {
+        Some(l) => InputError::at(&e.path, l, e.message),
+        None => InputError::file(&e.path, e.message),
+    }
+}
+
 /// The scenario's centre line (its profile's x/y).
 pub fn centreline(sc: &Scenario) -> Result<Centreline, InputError> {
     let dir = sc.path.parent().unwrap_or(Path::new("."));
@@ -132,7 +150,7 @@ pub fn load_logs(
     let mut out = Vec::new();
     for p in paths {
         let log: Log = read_log(p, map, sc.car.body.wheel_radius_m)?;
-        let pos = positions(&log, road, &sc.track, line.as_ref(), frame)?;
+        let pos = positions(&log, road, &sc.track, line.as_ref(), frame).map_err(bad_log)?;
         if log.lat_deg.is_some() && pos.source != PositionSource::Gps && road == Road::Track {
             notes.push(format!(
                 "{}: has GPS, but without --gps-origin the positions come from the {}",
@@ -145,7 +163,7 @@ pub fn load_logs(
             ));
         }
         let sin = sin_grades(road, &sc.track, &pos);
-        out.push(prepare(sc, log, pos, sin));
+        out.push(prepare(&subject(sc), log, pos, sin));
     }
     Ok(out)
 }
@@ -365,8 +383,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.gps_origin.as_ref(),
         &mut notes,
     )?;
-    let cal = calibrate(&sc, &logs, a.fit, a.window_s)?;
-    let reps = replays(&sc, &logs, &cal.values);
+    let cal = calibrate(&subject(&sc), &logs, a.fit, a.window_s).map_err(bad_log)?;
+    let reps = replays(&subject(&sc), &logs, &cal.values);
     results::create_dir(&a.out)?;
     let sources: Vec<String> = logs.iter().map(|p| p.log.name()).collect();
     let sources = sources.join(", ");

@@ -95,7 +95,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (Some(s), Road::Track, Some(_)) => Some(super::calibrate::centreline(s)?),
         _ => None,
     };
-    let pos = positions(&log, a.road, &track, line.as_ref(), a.gps_origin.as_ref())?;
+    let pos = positions(&log, a.road, &track, line.as_ref(), a.gps_origin.as_ref())
+        .map_err(super::calibrate::bad_log)?;
     let n = log.len();
     let drive_off: Vec<bool> = (0..n)
         .map(

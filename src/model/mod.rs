@@ -8,6 +8,7 @@ pub mod cornering;
 pub mod design;
 pub mod driver;
 pub mod drivetrain;
+pub mod log;
 pub mod motor;
 pub mod num;
 pub mod plant;

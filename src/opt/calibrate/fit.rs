@@ -5,11 +5,9 @@ use serde::Serialize;
 
 use super::replay::{Replay, replay};
 use super::{
-    FitOutcome, PackSample, Param, Prepared, RoadConstants, Values, check_enough, fit_pack,
-    fit_road, pack_samples, windows,
+    FitOutcome, LogError, PackSample, Param, Prepared, RoadConstants, Subject, Values,
+    check_enough, fit_pack, fit_road, pack_samples, windows,
 };
-use crate::io::InputError;
-use crate::io::Scenario;
 
 /// Which parameters to fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -99,25 +97,20 @@ pub struct Calibration {
     pub windows: usize,
 }
 
-/// The SOC at the start of every log (the scenario's initial SOC: a log starts charged).
-pub fn start_soc(sc: &Scenario) -> f64 {
-    sc.start.soc
-}
-
-/// Calibrates the scenario's car on `logs`.
+/// Calibrates the subject's car on `logs`.
 pub fn calibrate(
-    sc: &Scenario,
+    s: &Subject,
     logs: &[Prepared],
     set: FitSet,
     window_s: f64,
-) -> Result<Calibration, InputError> {
-    let start = Values::of(sc);
-    let k = RoadConstants::of(sc);
+) -> Result<Calibration, LogError> {
+    let start = Values::of(s.car);
+    let k = RoadConstants::of(s.car);
     let mut warnings = Vec::new();
     let free = set.road();
     let mut all_windows = Vec::new();
     for p in logs {
-        all_windows.extend(windows(p, window_s, sc.car.env.wind_speed_mps));
+        all_windows.extend(windows(p, window_s, s.car.env.wind_speed_mps));
     }
     let mut values = start;
     let mut road = None;
@@ -132,22 +125,22 @@ pub fn calibrate(
         let samples: Vec<Vec<PackSample>> = logs.iter().map(pack_samples).collect();
         let with: Vec<(f64, &[PackSample])> = samples
             .iter()
-            .filter(|s| !s.is_empty())
-            .map(|s| (start_soc(sc), s.as_slice()))
+            .filter(|x| !x.is_empty())
+            .map(|x| (s.initial_soc, x.as_slice()))
             .collect();
         if with.is_empty() {
             warnings.push(
                 "battery: no log has a battery_voltage_v column; the cell capacity and resistance factor are not fitted".into(),
             );
         } else {
-            let out = fit_pack(sc, &with, &[Param::Capacity, Param::Resistance], values);
+            let out = fit_pack(s.car, &with, &[Param::Capacity, Param::Resistance], values);
             values.cell_capacity_ah = out.values.cell_capacity_ah;
             values.cell_resistance_factor = out.values.cell_resistance_factor;
             let drawn_ah: f64 = with
                 .iter()
-                .map(|(_, s)| s.last().map(|x| x.charge_c).unwrap_or(0.0) / 3600.0)
+                .map(|(_, x)| x.last().map(|y| y.charge_c).unwrap_or(0.0) / 3600.0)
                 .fold(0.0, f64::max);
-            let share = drawn_ah / sc.car.battery.pack_capacity_ah(out.values.cell_capacity_ah);
+            let share = drawn_ah / s.car.battery.pack_capacity_ah(out.values.cell_capacity_ah);
             if share < 0.2 {
                 warnings.push(format!(
                     "cell_capacity_ah: the longest log draws only {:.0} % of the pack's charge; the capacity rests on a short stretch of the voltage curve",
@@ -237,9 +230,9 @@ pub fn calibrate(
 }
 
 /// Replays every log with the calibrated values.
-pub fn replays(sc: &Scenario, logs: &[Prepared], values: &Values) -> Vec<Replay> {
+pub fn replays(s: &Subject, logs: &[Prepared], values: &Values) -> Vec<Replay> {
     logs.iter()
-        .map(|p| replay(sc, p, values, start_soc(sc)))
+        .map(|p| replay(s, p, values, s.initial_soc))
         .collect()
 }
 

@@ -1,8 +1,8 @@
 //! Where the car was at each sample of a log: map-matching its GPS to the track's centre line,
 //! the log's own distance, or the speed integrated; and the road's height there.
 
-use crate::io::InputError;
-use crate::io::log::Log;
+use super::LogError;
+use crate::model::log::Log;
 use crate::model::track::Track;
 
 /// Half-width of the moving mean of the GPS's offset from the integrated speed, s.
@@ -275,7 +275,7 @@ pub fn positions(
     track: &Track,
     line: Option<&Centreline>,
     frame: Option<&GpsFrame>,
-) -> Result<Positions, InputError> {
+) -> Result<Positions, LogError> {
     let integrated = integrated_distance(&log.time_s, &log.speed_mps);
     let (mut distance_m, mut source, mut gps_rms_m) =
         (integrated.clone(), PositionSource::IntegratedSpeed, None);
@@ -307,7 +307,7 @@ pub fn positions(
         ),
         Road::Altitude => {
             let alt = log.altitude_m.as_ref().ok_or_else(|| {
-                InputError::at(
+                LogError::at(
                     &log.path,
                     "header",
                     "--road altitude needs an altitude_m column",

@@ -8,8 +8,7 @@
 //! balance and the calibrated pack (`V_b I_b η = V_m I_m`), the SOC from its coulomb count.
 
 use super::position::line_crossings;
-use super::{Prepared, Values};
-use crate::io::Scenario;
+use super::{Prepared, Subject, Values};
 use crate::model::controller::BatteryCurrentModel;
 use crate::model::motor::RPM_TO_RAD_PER_S;
 
@@ -46,8 +45,8 @@ fn lap_times(crossings: &[f64]) -> Vec<f64> {
 }
 
 /// Replays a prepared log with the values `v`, from SOC `soc0`.
-pub fn replay(sc: &Scenario, p: &Prepared, v: &Values, soc0: f64) -> Replay {
-    let car = &sc.car;
+pub fn replay(s: &Subject, p: &Prepared, v: &Values, soc0: f64) -> Replay {
+    let car = s.car;
     let env = &car.env;
     let b = &car.battery;
     let (t, vlog) = (&p.log.time_s, &p.log.speed_mps);
@@ -135,7 +134,7 @@ pub fn replay(sc: &Scenario, p: &Prepared, v: &Values, soc0: f64) -> Replay {
         }
     }
     out.log_energy_wh = log_energy_j / 3600.0;
-    let lap = sc.track.length_m;
+    let lap = s.track.length_m;
     let mut crossings = line_crossings(t, &out.distance_m, lap);
     let log_crossings = line_crossings(t, &p.pos.distance_m, lap);
     // A lap the log completes and the replay is short of at the log's end by less than
