@@ -381,6 +381,24 @@ lat_deg = { column = "Latitude (deg)" }
 lon_deg = { column = "Longitude (deg)" }
 "#;
 
+/// `evlap calibrate` of kv40-race on the logger's CSV through its column map, on Suzuka's GPS
+/// frame, into `out`.
+fn calibrate_command(csv: &Path, map: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec![
+        "calibrate",
+        "scenarios/kv40-race.toml",
+        csv.to_str().unwrap(),
+        "--columns",
+        map.to_str().unwrap(),
+        "--gps-origin",
+        "34.8450312,136.5386449,-0.9",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    common::evlap(&args)
+}
+
 #[test]
 fn calibrate_command_writes_a_scenario_that_replays_the_log() {
     let sc = kv40();
@@ -396,17 +414,7 @@ fn calibrate_command_writes_a_scenario_that_replays_the_log() {
         std::fs::copy(&map, Path::new(&keep).join("logger.toml")).unwrap();
     }
     let out = dir.path().join("cal");
-    let (code, stdout, stderr) = common::evlap(&[
-        "calibrate",
-        "scenarios/kv40-race.toml",
-        csv.to_str().unwrap(),
-        "--columns",
-        map.to_str().unwrap(),
-        "--gps-origin",
-        "34.8450312,136.5386449,-0.9",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (code, stdout, stderr) = calibrate_command(&csv, &map, &out, &[]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     eprintln!("{stdout}{stderr}");
     let j: serde_json::Value =
@@ -482,19 +490,8 @@ fn calibrate_command_writes_a_scenario_that_replays_the_log() {
 fn uncertainty_from_the_calibration(csv: &Path, map: &Path, dir: &Path, p: &serde_json::Value) {
     use evlap::model::uncertainty::{Dist, Param as U};
     let out = dir.join("cal_u");
-    let (code, stdout, stderr) = common::evlap(&[
-        "calibrate",
-        "scenarios/kv40-race.toml",
-        csv.to_str().unwrap(),
-        "--columns",
-        map.to_str().unwrap(),
-        "--gps-origin",
-        "34.8450312,136.5386449,-0.9",
-        "--uncertainty",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (code, stdout, stderr) =
+        calibrate_command(csv, map, &out, &["--uncertainty", "--no-plots"]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let cal = Scenario::load(&out.join("calibrated.toml")).unwrap();
     let (u, shipped) = (

@@ -43,20 +43,10 @@ pub fn rewrite(sc: &Scenario, edits: &[Edit]) -> Result<String, InputError> {
     let mut done = vec![false; edits.len()];
     for line in sc.text.lines() {
         let trimmed = line.trim_start();
-        if trimmed.starts_with('[') {
-            section = trimmed
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .to_string();
+        if let Some(t) = table_name(trimmed) {
+            section = t;
         }
-        let key = trimmed
-            .split('=')
-            .next()
-            .map(str::trim)
-            .filter(|_| trimmed.contains('=') && !trimmed.starts_with('#'));
+        let key = entry_key(trimmed);
         if let Some(k) = key {
             if let Some(e) = edits
                 .iter()
@@ -90,6 +80,28 @@ pub fn rewrite(sc: &Scenario, edits: &[Edit]) -> Result<String, InputError> {
     Ok(out)
 }
 
+/// The name of the table a `[name]` line opens.
+fn table_name(trimmed: &str) -> Option<String> {
+    trimmed.starts_with('[').then(|| {
+        trimmed
+            .trim_start_matches('[')
+            .split(']')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_string()
+    })
+}
+
+/// The key of a `key = value` line (not a comment).
+fn entry_key(trimmed: &str) -> Option<&str> {
+    trimmed
+        .split('=')
+        .next()
+        .map(str::trim)
+        .filter(|_| trimmed.contains('=') && !trimmed.starts_with('#'))
+}
+
 /// The quoted string value of a `key = "value"  # comment` line.
 fn path_value(line: &str) -> Option<String> {
     let v = line.split_once('=')?.1.trim();
@@ -114,20 +126,10 @@ pub fn set_in_table(text: &str, section: &str, entries: &[(&str, String, String)
     let mut table_end = None::<usize>;
     for line in text.lines() {
         let trimmed = line.trim_start();
-        if trimmed.starts_with('[') {
-            current = trimmed
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .to_string();
+        if let Some(t) = table_name(trimmed) {
+            current = t;
         }
-        let key = trimmed
-            .split('=')
-            .next()
-            .map(str::trim)
-            .filter(|_| trimmed.contains('=') && !trimmed.starts_with('#'));
+        let key = entry_key(trimmed);
         if current == section {
             if let Some(i) = key.and_then(|k| entries.iter().position(|e| e.0 == k)) {
                 out.push_str(&format!("# before calibration: {trimmed}\n"));
