@@ -223,3 +223,141 @@ fn bad_uncertainty_is_exit_2_naming_the_field() {
         assert!(err.contains(field), "{to}: {err}");
     }
 }
+
+/// `evlap optimise --robust` on kv40-race with the shipped uncertainty, with small budgets: the
+/// robust plan's P(count) out of sample is above the deterministic optimum's, with the Wilson
+/// intervals apart, both on the command's own fresh cars (indices from 2⁴⁰) and on cars of
+/// another seed. Measured (debug build, these budgets): seeds 1, 2, 3 give 18.8 / 17.8 / 17.3 %
+/// against 97.5 / 94.5 / 100 % on 2000 cars; seed 2's plans on 400 cars of seed 77: 14.5 %
+/// (11.4–18.3 %) against 92.5 % (89.5–94.7 %).
+#[test]
+fn the_robust_plan_counts_more_often_than_the_deterministic_one_out_of_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (code, stdout, stderr) = common::evlap(&[
+        "optimise",
+        "scenarios/kv40-race.toml",
+        "--seed",
+        "2",
+        "--evals",
+        "100",
+        "--bound-solves",
+        "1",
+        "--robust",
+        "--samples",
+        "8",
+        "--robust-evals",
+        "64",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let ci = |v: &serde_json::Value| -> [f64; 2] { serde_json::from_value(v.clone()).unwrap() };
+    let r = &summary["robust"];
+    let (det, rob) = (
+        ci(&r["deterministic"]["p_count_ci"]),
+        ci(&r["robust"]["p_count_ci"]),
+    );
+    assert!(
+        rob[0] > det[1],
+        "robust {rob:?} against deterministic {det:?}"
+    );
+    assert!(rob[0] > 0.8, "robust {rob:?}");
+    // Fresh cars of another seed, through `evlap assess`.
+    let assessed = |plan: &str| -> [f64; 2] {
+        let (code, stdout, stderr) = common::evlap(&[
+            "assess",
+            "scenarios/kv40-race.toml",
+            "--strategy",
+            out.join(plan).to_str().unwrap(),
+            "--samples",
+            "300",
+            "--seed",
+            "77",
+            "--json",
+            "--no-plots",
+            "--out",
+            dir.path().join(plan).to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(j["samples"], 300);
+        ci(&j["p_count_ci"])
+    };
+    let (det, rob) = (
+        assessed("best_strategy.toml"),
+        assessed("robust_strategy.toml"),
+    );
+    assert!(
+        rob[0] > det[1],
+        "seed 77: robust {rob:?} against deterministic {det:?}"
+    );
+}
+
+/// The driver's reaction delay τ is a first-order lag on the current demand, `τ ḋ = u − d`,
+/// stepped by backward Euler (`d ← d + (u − d)·h/(τ + h)`). From a standing start the PID's
+/// demand `u` sits at its maximum, so the lagged demand is `u (1 − (1 + h/τ)⁻ⁿ)` after `n`
+/// steps exactly, and within `h/τ` of the continuous `u (1 − e^(−t/τ))`; a delay of 0 leaves the
+/// demand as the nominal car's, bit for bit.
+#[test]
+fn the_reaction_delay_lags_the_demand_as_a_first_order_lag() {
+    use evlap::model::plant::{Plant, PlantLane};
+    use evlap::sim::step::{Lane, LaneState, step};
+    let sc = common::shipped("kv40-race.toml");
+    let kernel = sc.kernel();
+    let h = kernel.dt_s;
+    let start = evlap::sim::LapStart {
+        speed_mps: 0.0,
+        ..sc.start
+    };
+    let strategy = sc.strategy_at_kmh(60.0);
+    let lane_with = |tau_s: f64| {
+        let mut lane = Lane::new(&sc.car, &sc.car.params);
+        let plant = Plant {
+            reaction_delay_s: tau_s,
+            ..Plant::nominal(&sc.car)
+        };
+        lane.plant = Some(PlantLane::new(&plant, h));
+        lane
+    };
+    let demands = |lane: &Lane, n: usize| -> Vec<f64> {
+        let mut st = LaneState::start(&sc.car, &strategy, &start);
+        (0..n)
+            .map(|_| step(&sc.car, &sc.track, &kernel, lane, &strategy, &mut st).demand_a)
+            .collect()
+    };
+    let tau = 0.5;
+    let n = (3.0 * tau / h).ceil() as usize;
+    let nominal = demands(&Lane::new(&sc.car, &sc.car.params), n);
+    let u = sc.car.driver.max_current_a;
+    assert!(
+        nominal.iter().all(|&d| d == u),
+        "saturated from standstill: {nominal:?}"
+    );
+    let zero = demands(&lane_with(0.0), n);
+    assert!(
+        zero.iter()
+            .zip(&nominal)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+    let lagged = demands(&lane_with(tau), n);
+    for (k, d) in lagged.iter().enumerate() {
+        let steps = (k + 1) as f64;
+        let discrete = u * (1.0 - (1.0 + h / tau).powf(-steps));
+        assert!(
+            (d - discrete).abs() <= 1e-9 * u,
+            "step {k}: {d} against {discrete}"
+        );
+        let continuous = u * (1.0 - (-steps * h / tau).exp());
+        assert!(
+            (d - continuous).abs() <= u * h / tau,
+            "step {k}: {d} against {continuous}"
+        );
+    }
+    // After τ the demand has come 1 − e⁻¹ ≈ 63 % of the way.
+    let at_tau = lagged[(tau / h).round() as usize - 1] / u;
+    assert!((at_tau - (1.0 - (-1.0f64).exp())).abs() < 0.03, "{at_tau}");
+}

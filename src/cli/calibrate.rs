@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use evlap::io::calibrated::{Edit, rewrite};
+use evlap::io::calibrated::{Edit, rewrite, set_in_table};
 use evlap::io::log::{ColumnMap, Log, read_log};
 use evlap::io::{InputError, Scenario, results, tables};
 use evlap::opt::calibrate::fit::{Calibration, FitSet, calibrate, replays};
@@ -12,7 +12,7 @@ use evlap::opt::calibrate::position::{
     Centreline, GpsFrame, PositionSource, Road, positions, sin_grades,
 };
 use evlap::opt::calibrate::replay::Replay;
-use evlap::opt::calibrate::{Param, Prepared, prepare};
+use evlap::opt::calibrate::{LogError, Param, Prepared, Subject, prepare};
 use evlap::plot::calibration::ResidualPlot;
 use serde::Serialize;
 use serde_json::{Map, Value, json};
@@ -51,6 +51,13 @@ pub struct Args {
     /// Length of a force-balance window, s.
     #[arg(long, default_value_t = 20.0)]
     window_s: f64,
+    /// Replace the scenario's `[uncertainty]` spread of each fitted parameter in calibrated.toml
+    /// by the calibration's: a normal about the fitted value with its σ, truncated to the
+    /// parameter's physical range (C_d·A, C_rr, mass; the cells' capacity and resistance as
+    /// relative σ on `cell_capacity_scale` / `cell_resistance_scale`). Parameters not fitted keep
+    /// the scenario's spread.
+    #[arg(long)]
+    uncertainty: bool,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -96,6 +103,24 @@ pub fn parse_frame(s: &str) -> Result<GpsFrame, String> {
     }
 }
 
+/// What the calibration needs of the scenario: its car, track, shift thresholds and initial SOC.
+pub fn subject(sc: &Scenario) -> Subject<'_> {
+    Subject {
+        car: &sc.car,
+        track: &sc.track,
+        shift: &sc.strategy.shift,
+        initial_soc: sc.start.soc,
+    }
+}
+
+/// A log the calibration cannot use, as bad input (exit 2).
+pub fn bad_log(e: LogError) -> InputError {
+    match e.location {
+        Some(l) => InputError::at(&e.path, l, e.message),
+        None => InputError::file(&e.path, e.message),
+    }
+}
+
 /// The scenario's centre line (its profile's x/y).
 pub fn centreline(sc: &Scenario) -> Result<Centreline, InputError> {
     let dir = sc.path.parent().unwrap_or(Path::new("."));
@@ -125,7 +150,7 @@ pub fn load_logs(
     let mut out = Vec::new();
     for p in paths {
         let log: Log = read_log(p, map, sc.car.body.wheel_radius_m)?;
-        let pos = positions(&log, road, &sc.track, line.as_ref(), frame)?;
+        let pos = positions(&log, road, &sc.track, line.as_ref(), frame).map_err(bad_log)?;
         if log.lat_deg.is_some() && pos.source != PositionSource::Gps && road == Road::Track {
             notes.push(format!(
                 "{}: has GPS, but without --gps-origin the positions come from the {}",
@@ -138,7 +163,7 @@ pub fn load_logs(
             ));
         }
         let sin = sin_grades(road, &sc.track, &pos);
-        out.push(prepare(sc, log, pos, sin));
+        out.push(prepare(&subject(sc), log, pos, sin));
     }
     Ok(out)
 }
@@ -242,6 +267,81 @@ fn edits(sc: &Scenario, cal: &Calibration, sources: &str, cell_csv: Option<&Path
     out
 }
 
+/// The `[uncertainty]` key that carries a calibrated parameter's spread, and the σ in that key's
+/// terms (the capacity and resistance keys are factors about the calibrated cell: relative σ).
+/// The drivetrain factor has no key.
+fn uncertainty_key(p: Param) -> Option<evlap::model::uncertainty::Param> {
+    use evlap::model::uncertainty::Param as U;
+    match p {
+        Param::Cda => Some(U::DragAreaM2),
+        Param::Crr => Some(U::RollingResistance),
+        Param::Mass => Some(U::MassKg),
+        Param::Capacity => Some(U::CellCapacityScale),
+        Param::Resistance => Some(U::CellResistanceScale),
+        Param::Drivetrain => None,
+    }
+}
+
+/// The `[uncertainty]` entries for calibrated.toml: with `all` (`--uncertainty`), every fitted
+/// parameter's spread becomes a normal with the calibration's σ, truncated to the physical range;
+/// without it, only those whose fitted value falls outside the scenario's own truncation (where
+/// the old spread would not load about the new value), each with a note.
+fn uncertainty_entries(
+    sc: &Scenario,
+    cal: &Calibration,
+    sources: &str,
+    all: bool,
+) -> (Vec<(&'static str, String, String)>, Vec<String>) {
+    let (mut entries, mut notes) = (Vec::new(), Vec::new());
+    let spec = sc.file.uncertainty.as_ref();
+    for (p, e) in &cal.fitted {
+        let Some(u) = uncertainty_key(*p) else {
+            continue;
+        };
+        let relative = matches!(p, Param::Capacity | Param::Resistance);
+        let sd = if relative {
+            e.sigma / e.value.abs()
+        } else {
+            e.sigma
+        };
+        let old = spec.and_then(|s| s.get(u));
+        // A normal or triangular centred by default on the nominal value moves with it.
+        let (lo, hi) = u.physical_range();
+        let stranded = !relative
+            && old.is_some_and(|d| {
+                d.dist != "uniform"
+                    && d.mean.or(d.mode).is_none()
+                    && !(d.min.unwrap_or(lo)..=d.max.unwrap_or(hi)).contains(&e.value)
+            });
+        if !(all || stranded) || !sd.is_finite() {
+            continue;
+        }
+        if stranded && !all {
+            notes.push(format!(
+                "uncertainty.{}: the fitted {} {} lies outside the scenario's spread; calibrated.toml carries the calibration's σ for it instead (--uncertainty does this for every fitted parameter)",
+                u.key(),
+                p.name(),
+                fmt(e.value)
+            ));
+        }
+        let was = old.map_or("none".to_string(), |d| {
+            toml::to_string(d)
+                .map(|t| t.trim().replace('\n', ", "))
+                .unwrap_or_default()
+        });
+        entries.push((
+            u.key(),
+            format!("{{ dist = \"normal\", sd = {:.3e} }}", sd),
+            format!(
+                "CALIBRATED from {sources}: {} σ{} about the fitted value, truncated to the physical range [{lo}, {hi}] (scenario's spread: {was})",
+                p.name(),
+                if relative { " (relative)" } else { "" },
+            ),
+        ));
+    }
+    (entries, notes)
+}
+
 /// The scenario's cell table with its resistance scaled, as CSV.
 fn scaled_cell_csv(sc: &Scenario, factor: f64, sources: &str) -> String {
     let b = &sc.car.battery;
@@ -283,8 +383,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.gps_origin.as_ref(),
         &mut notes,
     )?;
-    let cal = calibrate(&sc, &logs, a.fit, a.window_s)?;
-    let reps = replays(&sc, &logs, &cal.values);
+    let cal = calibrate(&subject(&sc), &logs, a.fit, a.window_s).map_err(bad_log)?;
+    let reps = replays(&subject(&sc), &logs, &cal.values);
     results::create_dir(&a.out)?;
     let sources: Vec<String> = logs.iter().map(|p| p.log.name()).collect();
     let sources = sources.join(", ");
@@ -310,6 +410,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         1,
     );
+    let (entries, replaced) = uncertainty_entries(&sc, &cal, &sources, a.uncertainty);
+    notes.extend(replaced);
+    let text = set_in_table(&text, "uncertainty", &entries);
     let toml_path = a.out.join("calibrated.toml");
     results::write_atomic(&toml_path, text.as_bytes())?;
     Scenario::load(&toml_path).context("the calibrated scenario does not load (a bug)")?;
