@@ -520,33 +520,30 @@ fn write_residuals(
 ) -> anyhow::Result<()> {
     let kmh = |v: &[f64]| -> Vec<f64> { v.iter().map(|x| x * 3.6).collect() };
     let (logged, replayed) = (kmh(&p.log.speed_mps), kmh(&r.speed_mps));
-    let vlog = p
-        .log
-        .battery_voltage_v
-        .clone()
-        .unwrap_or_else(|| vec![f64::NAN; p.log.len()]);
-    let csv = results::columns_csv(
-        &[
-            "time_s",
-            "distance_m",
-            "speed_kmh",
-            "replay_speed_kmh",
-            "battery_current_a",
-            "replay_battery_current_a",
-            "battery_voltage_v",
-            "replay_battery_voltage_v",
-        ],
-        &[
-            &p.log.time_s,
-            &p.pos.distance_m,
-            &logged,
-            &replayed,
-            &p.battery_current_a,
-            &r.battery_current_a,
-            &vlog,
-            &r.battery_voltage_v,
-        ],
-    )?;
+    // A log without a voltage has no logged-voltage column (never a column of NaN).
+    let mut names = vec![
+        "time_s",
+        "distance_m",
+        "speed_kmh",
+        "replay_speed_kmh",
+        "battery_current_a",
+        "replay_battery_current_a",
+    ];
+    let mut columns: Vec<&[f64]> = vec![
+        &p.log.time_s,
+        &p.pos.distance_m,
+        &logged,
+        &replayed,
+        &p.battery_current_a,
+        &r.battery_current_a,
+    ];
+    if let Some(v) = &p.log.battery_voltage_v {
+        names.push("battery_voltage_v");
+        columns.push(v);
+    }
+    names.push("replay_battery_voltage_v");
+    columns.push(&r.battery_voltage_v);
+    let csv = results::columns_csv(&names, &columns)?;
     let path = a.out.join(format!("residuals_{stem}.csv"));
     results::write_atomic(&path, csv.as_bytes())?;
     if let Some(format) = a.plots.format() {
