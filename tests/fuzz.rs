@@ -500,3 +500,20 @@ fn the_checks_see_non_finite_results() {
     assert!(check_csv("a,b\n1,-inf\n", "t").is_err());
     assert!(check_csv("a,b\n1,2e-3\n", "t").is_ok());
 }
+
+// Found by this test (EVLAP_FUZZ_CASES=4000): a WLTC speed cell of 1e308 km/h loaded and made
+// `rms_speed_error_kmh` infinite (`null` in summary.json). The cycle's speeds now lie in
+// [0, 300] km/h, the cruise speed's range.
+#[test]
+fn regression_a_cycle_speed_of_1e308_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = common::write(dir.path(), "c.csv", "time_s,speed_kmh\n0,0\n1,1e308\n2,0\n");
+    let e = evlap::io::l7_scenario::read_cycle(&p)
+        .unwrap_err()
+        .to_string();
+    for n in ["c.csv", "speed_kmh", "[0, 300]"] {
+        assert!(e.contains(n), "{n:?} not in {e}");
+    }
+    let p = common::write(dir.path(), "ok.csv", "time_s,speed_kmh\n0,0\n1,300\n");
+    assert!(evlap::io::l7_scenario::read_cycle(&p).is_ok());
+}

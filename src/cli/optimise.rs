@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::bail;
 use evlap::io::results::{create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario, run_folder};
@@ -262,7 +261,7 @@ fn baseline_summary(b: &Baseline, thresholds: &str) -> BaselineSummary {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let (settings, out) = match &a.resume {
+    let (settings, out, robust_added) = match &a.resume {
         Some(dir) => {
             let run_json = dir.join("run.json");
             let text = std::fs::read_to_string(&run_json)
@@ -270,16 +269,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let mut s: RunSettings = serde_json::from_str(&text).map_err(|e| {
                 InputError::file(&run_json, format!("damaged ({e}): cannot resume"))
             })?;
-            // A finished deterministic run gains a robust search with --resume DIR --robust.
-            if a.robust && s.robust.is_none() {
-                s.robust = Some(super::robust::RobustSettings {
-                    finish_prob: a.finish_prob,
-                    samples: a.samples,
-                    evals: a.robust_evals,
-                });
-                common::json(dir, "run.json", &s)?;
-            }
-            (s, dir.clone())
+            // A finished deterministic run gains a robust search with --resume DIR --robust:
+            // run.json and the manifest say so once the lock is held and the checkpoints are
+            // verified against the settings they were written with. A robust run resumes with
+            // its own robust settings; other ones on the command line are refused.
+            let asked = a.robust.then_some(super::robust::RobustSettings {
+                finish_prob: a.finish_prob,
+                samples: a.samples,
+                evals: a.robust_evals,
+            });
+            let add = match (&s.robust, asked) {
+                (None, Some(r)) => Some(r),
+                (Some(have), Some(r)) if *have != r => {
+                    return Err(InputError::file(
+                        &run_json,
+                        format!(
+                            "the run's robust search has other settings (--finish-prob {} --samples {} --robust-evals {}): resume it without --robust",
+                            have.finish_prob, have.samples, have.evals
+                        ),
+                    )
+                    .into());
+                }
+                _ => None,
+            };
+            s.robust = s.robust.or(add);
+            (s, dir.clone(), add.is_some())
         }
         None => {
             let scenario = a.scenario.clone().expect("clap requires it");
@@ -334,7 +348,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     })
                 }),
             };
-            (s, PathBuf::new())
+            (s, PathBuf::new(), false)
         }
     };
     let sc = Scenario::load(&settings.scenario)?;
@@ -348,10 +362,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // One run per folder: the lock comes before anything is written.
     let _lock = run_folder::lock_folder(&out)?;
     if a.resume.is_none() && out.join("run.json").exists() {
-        bail!(
-            "{} holds a run already: continue it with --resume {0}, or choose another --out",
-            out.display()
-        );
+        return Err(InputError::file(
+            &out.join("run.json"),
+            format!(
+                "{} holds a run already: continue it with --resume {0}, or choose another --out",
+                out.display()
+            ),
+        )
+        .into());
     }
     create_dir(&out)?;
     if a.resume.is_none() {
@@ -362,12 +380,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let scenario_hash = run_folder::content_hash(&sc.text, &sc.table_paths());
     let settings_hash = run_folder::checksum(&std::fs::read(out.join("run.json"))?);
     if a.resume.is_some() && checkpoint_dir.exists() {
-        run_folder::Manifest::read(&checkpoint_dir)?.verify(
-            &checkpoint_dir,
-            &scenario_hash,
-            &settings_hash,
-        )?;
+        let mut manifest = run_folder::Manifest::read(&checkpoint_dir)?;
+        manifest.verify(&checkpoint_dir, &scenario_hash, &settings_hash)?;
+        if robust_added {
+            // The deterministic checkpoints stay valid: the robust search comes after them.
+            common::json(&out, "run.json", &settings)?;
+            manifest.settings_hash = run_folder::checksum(&std::fs::read(out.join("run.json"))?);
+            manifest.write(&checkpoint_dir)?;
+        }
     } else {
+        if robust_added {
+            common::json(&out, "run.json", &settings)?;
+        }
+        let settings_hash = run_folder::checksum(&std::fs::read(out.join("run.json"))?);
         create_dir(&checkpoint_dir)?;
         run_folder::Manifest::new(scenario_hash, settings_hash).write(&checkpoint_dir)?;
     }

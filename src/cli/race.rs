@@ -18,6 +18,10 @@ use super::common;
 /// (attack<N>_trace.csv) with its picture, the driver's table targets.csv and copies of the
 /// scenario and of the strategy (strategy.toml, for `evlap card`). A strategy
 /// written by `evlap optimise` reproduces its summary exactly.
+///
+/// Exit 1 (after writing the results) if the plan does not count: an attack ends before the
+/// line (breaker trip, cut-off, stall, time limit, numerical failure) or a rule is broken (the
+/// SOC reserve, the breaker's margin). Exit 2 for a missing or damaged scenario or strategy.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML).
@@ -77,5 +81,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     println!("\n{}", format_target_table(&rows));
     println!("wrote {}", out.display());
-    Ok(())
+    // A plan that does not count is a failed run (exit 1), as an infeasible `optimise` is; its
+    // results are on disk to show why.
+    match outcome.violation {
+        Some(v) => Err(anyhow::anyhow!(
+            "the {objective} does not count: {v} (results in {})",
+            out.display()
+        )),
+        None => Ok(()),
+    }
 }

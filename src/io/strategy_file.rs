@@ -302,6 +302,13 @@ pub fn load_strategy(
         current_cap,
         attacks: plans,
     })
+    .and_then(|s| {
+        // Each field is checked above; this is the simulators' own test of the whole plan.
+        s.check().map_err(|e| {
+            InputError::file(path, format!("not a plan the simulator can drive: {e}"))
+        })?;
+        Ok(s)
+    })
 }
 
 fn knots(

@@ -185,7 +185,9 @@ pub fn racing_line_curvature(
             val.push(k);
         }
     }
-    // Periodic interpolation: bracket the loop with the neighbours one lap away.
+    // Periodic interpolation: bracket the loop with the neighbours one lap away. `axis` is not
+    // empty: io::tables reads a racing line of at least three points, and the first projection
+    // is always pushed.
     let (first, last) = (axis[0], *axis.last().expect("racing line has points"));
     let (k_first, k_last) = (val[0], *val.last().expect("racing line has points"));
     axis.insert(0, last - lap);

@@ -59,6 +59,7 @@ impl Dist {
                 if sd == 0.0 {
                     return mean.clamp(lo, hi);
                 }
+                // Unreachable: io::scenario::uncertainty checks sd finite and ≥ 0 (and here > 0).
                 let n = Normal::new(mean, sd).expect("σ validated ≥ 0");
                 // The mean lies in [lo, hi] (validated), so at least about a third of the draws
                 // are accepted even for a range of ±0.5σ; the clamp is a guard only.
@@ -79,6 +80,8 @@ impl Dist {
             }
             Dist::Triangular { lo, mode, hi } => {
                 if hi > lo {
+                    // Unreachable: min ≤ mode ≤ max is checked on load (finite, inside the
+                    // physical range), and hi > lo here.
                     Triangular::new(lo, hi, mode)
                         .expect("lo ≤ mode ≤ hi validated")
                         .sample(rng)

@@ -100,6 +100,7 @@ pub fn tune_constant_target(
     }
     Ok(match best_feasible {
         Some(b) => Tuned::Counts(b),
+        // The speed grid above has at least one point, and every raced point sets `least_bad`.
         None => Tuned::Closest(least_bad.expect("at least one candidate was raced")),
     })
 }

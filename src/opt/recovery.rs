@@ -274,6 +274,7 @@ impl Rest<'_> {
             .into_iter()
             .zip(scored)
             .min_by(|a, b| a.1.0.total_cmp(&b.1.0))
+            // `cands` starts with the plan itself, so it is never empty.
             .expect("at least the plan");
         let ranges = [s.speed_factor, s.cap_factor];
         let mut step: Vec<f64> = (0..2 * m)

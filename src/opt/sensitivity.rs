@@ -134,6 +134,8 @@ impl Parameter {
                     t.axis().points().to_vec(),
                     t.values().iter().map(|r| r * f).collect(),
                 )
+                // The same axis, and finite values: a validated resistance times a factor
+                // near 1 (the study's steps are a unit or 1 %).
                 .expect("a scaled table keeps its axis");
             }
             Self::BreakerMultiple => c.breaker.ultimate_trip_multiple *= f,

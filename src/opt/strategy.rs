@@ -260,6 +260,8 @@ impl StrategySpace {
             let prof = if p.distance_m.len() < 2 {
                 Profile::Constant(p.values[0])
             } else {
+                // A RaceStrategy comes from load_strategy (checked: RaceStrategy::check) or
+                // from decode at even knots.
                 Profile::from_knots(p.distance_m.clone(), p.values.clone()).expect("valid knots")
             };
             at.iter().map(|&d| prof.at(d)).collect()

@@ -8,6 +8,7 @@
 use super::step::Strategy;
 use crate::model::profile::Profile;
 use crate::model::shift::ThresholdShift;
+use crate::model::table::TableError;
 
 /// A profile given at knots, linear in between and constant beyond the ends.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,13 +72,48 @@ impl RaceStrategy {
         })
     }
 
+    /// Every attack's profiles as the simulators take them (strictly increasing knots, one
+    /// finite value per knot), or the first reason why not. [`RaceStrategy::attack`] relies on it.
+    pub fn check(&self) -> Result<(), TableError> {
+        for a in 0..self.attacks.len() {
+            let mut profiles = vec![(&self.target.distance_m, self.attack_target_mps(a))];
+            if let Some(c) = &self.current_cap {
+                profiles.push((&c.distance_m, self.attack_cap_a(a)));
+            }
+            for (d, v) in profiles {
+                if v.len() != d.len() || v.is_empty() {
+                    return Err(TableError::LengthMismatch {
+                        what: "attack profile",
+                        expected: d.len().max(1),
+                        got: v.len(),
+                    });
+                }
+                if d.len() >= 2 {
+                    Profile::from_knots(d.to_vec(), v)?;
+                } else if !v[0].is_finite() {
+                    return Err(TableError::NotFinite {
+                        what: "attack profile",
+                        index: 0,
+                        value: v[0],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The strategy the simulators drive in attack `a`.
     pub fn attack(&self, a: usize) -> Strategy<ThresholdShift> {
         let profile = |d: &[f64], v: Vec<f64>| {
             if d.len() < 2 {
                 Profile::Constant(v[0])
             } else {
-                Profile::from_knots(d.to_vec(), v).expect("knots validated on construction")
+                // Unreachable from input: a strategy file passes `io::strategy_file::
+                // load_strategy`, which range-checks every knot and value and ends with
+                // `check()`; the searches decode clamped vectors at `even_knots` (strictly
+                // increasing for a lap over 10 m, the scenario's minimum), and a scale of a finite
+                // value stays finite (`max(0.0)` turns NaN into 0). evlap-py loads files alike.
+                Profile::from_knots(d.to_vec(), v).expect("knots checked by RaceStrategy::check")
             }
         };
         Strategy {

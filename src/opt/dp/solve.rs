@@ -370,6 +370,7 @@ pub fn solve_lap(car: &Car, track: &Track, s: &DpSettings) -> Result<DpSolution,
             break;
         }
     }
+    // The loop above runs at least once (its count is ≥ 1), and each pass sets `last`.
     let mut sol = last.expect("at least one iteration");
     sol.iteration_times_s = times;
     Ok(sol)
