@@ -448,7 +448,7 @@ fn hostile_input_never_panics_and_results_stay_finite() {
                 Loaded::Long => &long,
             }
             .fetch_add(1, Ordering::Relaxed);
-            if n % 8 == 0 && !matches!(loaded, Loaded::Long) {
+            if n.is_multiple_of(8) && !matches!(loaded, Loaded::Long) {
                 spawned.fetch_add(1, Ordering::Relaxed);
                 binary(dir.path(), scenario, mutated).map_err(TestCaseError::fail)?;
             }

@@ -260,3 +260,30 @@ fn resume_adds_a_robust_search_and_refuses_other_settings() {
     let (code, _, err) = resume(&out, &[]);
     one_line_bad_input(code, &err, &["manifest.json", "other search settings"]);
 }
+
+#[test]
+fn a_damaged_plan_is_named_by_its_own_error_not_by_the_attack_count() {
+    // simulate --strategy reads a race's plan or a lap's; a three-attack plan with a scale of
+    // 1e308 used to report "the race has 1 attacks, the file plans 3".
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = plan(40.0);
+    s = s.replacen("speed_scale = 1.0", "speed_scale = 1e308", 1);
+    assert!(s.contains("1e308"), "{s}");
+    let p = common::write(dir.path(), "p.toml", &s);
+    let (code, _, err) = evlap(&[
+        "simulate",
+        "scenarios/kv40-race.toml",
+        "--strategy",
+        p.to_str().unwrap(),
+        "--no-plots",
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    one_line_bad_input(code, &err, &["p.toml", "attacks[0].speed_scale", "1e308"]);
+}
+
+#[test]
+fn a_negative_gap_is_a_range_error() {
+    let (code, _, err) = evlap(&["optimise", "scenarios/kv40-race.toml", "--gap", "-1"]);
+    one_line_bad_input(code, &err, &["--gap", "[0, 10]", "-1"]);
+}

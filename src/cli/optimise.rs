@@ -72,7 +72,7 @@ pub struct Args {
     #[arg(long)]
     evals: Option<u64>,
     /// Stop once the best race is within this relative gap of the lower bound (e.g. 0.02).
-    #[arg(long, value_parser = common::f64_in(0.0, false, 10.0))]
+    #[arg(long, allow_negative_numbers = true, value_parser = common::f64_in(0.0, false, 10.0))]
     gap: Option<f64>,
     /// Seed of every random choice: the same seed gives the same result.
     #[arg(long, default_value_t = 1)]

@@ -115,19 +115,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(p) = &a.strategy {
         let attacks = scenario.race.attacks.max(a.attack);
-        let s = evlap::io::strategy_file::load_strategy(
-            p,
-            scenario.car.drivetrain.gears(),
-            scenario.track.length_m,
-            attacks,
-        )
-        .or_else(|_| {
+        let load = |attacks| {
             evlap::io::strategy_file::load_strategy(
                 p,
                 scenario.car.drivetrain.gears(),
                 scenario.track.length_m,
-                1,
+                attacks,
             )
+        };
+        // A race's plan, or a single lap's (`optimise --objective lap`). When neither reads, the
+        // error that is not about the attack count says what is wrong with the file.
+        let s = load(attacks).or_else(|race| {
+            load(1).map_err(|lap| {
+                if race.location.as_deref() == Some("attacks") {
+                    lap
+                } else {
+                    race
+                }
+            })
         })?;
         anyhow::ensure!(
             a.attack >= 1 && a.attack <= s.attacks.len(),
