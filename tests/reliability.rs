@@ -285,5 +285,10 @@ fn a_damaged_plan_is_named_by_its_own_error_not_by_the_attack_count() {
 #[test]
 fn a_negative_gap_is_a_range_error() {
     let (code, _, err) = evlap(&["optimise", "scenarios/kv40-race.toml", "--gap", "-1"]);
-    one_line_bad_input(code, &err, &["--gap", "[0, 10]", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    // clap's own message: the error on its first line, then a pointer to --help.
+    let first = err.lines().next().unwrap();
+    for n in ["--gap", "[0, 10]", "-1"] {
+        assert!(first.contains(n), "{n:?} not in {first:?}");
+    }
 }
