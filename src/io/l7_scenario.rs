@@ -767,16 +767,10 @@ pub const MAX_CYCLE_SPEED_KMH: f64 = 300.0;
 pub fn read_cycle(path: &Path) -> Result<SpeedProfile, InputError> {
     let cols = read_columns(path, &["time_s", "speed_kmh"])?;
     check_each(path, &cols, 0, "time_s", |v| v >= 0.0, "must be ≥ 0")?;
+    check_each(path, &cols, 1, "speed_kmh", |v| v >= 0.0, "must be ≥ 0")?;
     // The cruise speed's range (io::ranges): a cell of 1e308 km/h is a typo, not a cycle.
-    let speed = |v: f64| (0.0..=MAX_CYCLE_SPEED_KMH).contains(&v);
-    check_each(
-        path,
-        &cols,
-        1,
-        "speed_kmh",
-        speed,
-        "is outside [0, 300] km/h",
-    )?;
+    let top = |v: f64| v <= MAX_CYCLE_SPEED_KMH;
+    check_each(path, &cols, 1, "speed_kmh", top, "is outside [0, 300] km/h")?;
     let speeds = cols.values[1].iter().map(|k| k / 3.6).collect();
     let table = Table1::new("time_s", cols.values[0].clone(), speeds)
         .map_err(|e| table_error(path, &cols, "time_s", e))?;
