@@ -526,3 +526,87 @@ fn cycle_command_draws_its_trace() {
         .unwrap();
     assert!(head.text.contains("8.098 km"), "{}", head.text);
 }
+
+/// The PNG of a lap paints the battery current where the SVG draws it: the same highest and
+/// lowest pixel rows (within the line's half width and a pixel of rounding), and no pixel of
+/// the series outside the current panel's plotting area. Plotters' mitred polygon for wide
+/// lines painted spikes to twice the 5 A cap here.
+#[test]
+fn png_and_svg_of_one_trace_draw_the_same_series_extremes() {
+    let (sc, run) = kv40_lap(45.0);
+    let tr = &run.trace;
+    let fig = LapPlot {
+        title: "test lap".into(),
+        trace: tr,
+        track: &sc.track,
+        rated_current_a: Some(5.0),
+    };
+    let s = svg_string(&fig).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("lap.png");
+    evlap::plot::save(&fig, &png).unwrap();
+
+    // The SVG: one battery line whose extremes, read back through the axis, are the trace's.
+    let (top, bottom) = (
+        text(&s, "current").y,
+        text(&s, "battery terminal voltage").y,
+    );
+    let amps = y_axis(&s, 100.0, top, bottom);
+    let lines = series(&s, &hex(palette::BATTERY));
+    assert_eq!(lines.len(), 1, "one battery line inside its panel");
+    let ys: Vec<f64> = lines[0].iter().map(|p| p.1).collect();
+    let (svg_hi, svg_lo) = (
+        ys.iter().copied().fold(f64::INFINITY, f64::min),
+        ys.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let max_a = tr.battery_current_a.iter().copied().fold(0.0, f64::max);
+    let min_a = tr
+        .battery_current_a
+        .iter()
+        .copied()
+        .fold(f64::MAX, f64::min);
+    assert!(
+        (amps(svg_hi) - max_a).abs() < 0.1,
+        "{} vs {max_a}",
+        amps(svg_hi)
+    );
+    assert!(
+        (amps(svg_lo) - min_a).abs() < 0.1,
+        "{} vs {min_a}",
+        amps(svg_lo)
+    );
+
+    // The PNG: the rows the battery colour reaches, the legend swatch left out.
+    let (w, _, px, _) = png_pixels(&png);
+    let c = palette::BATTERY;
+    let x_of = x_axis(&s, 0.0, 5000.0);
+    let (x0, x1) = (x_of(0.0), x_of(sc.track.length_m));
+    let (mut hi_row, mut lo_row, mut n) = (u32::MAX, 0, 0);
+    for (i, p) in px.chunks(3).enumerate() {
+        if p != [c.0, c.1, c.2] {
+            continue;
+        }
+        let (x, y) = ((i as u32 % w) as f64, (i as u32 / w) as f64);
+        if (y - top).abs() < 4.0 {
+            continue;
+        }
+        n += 1;
+        assert!(
+            y > top && y < bottom && x >= x0 - 2.0 && x <= x1 + 2.0,
+            "battery pixel outside its panel at ({x}, {y})"
+        );
+        hi_row = hi_row.min(y as u32);
+        lo_row = lo_row.max(y as u32);
+    }
+    assert!(n > 1000, "the battery line in the PNG: {n} pixels");
+    // Width 2: one pixel each side of the line, and a pixel of rounding.
+    assert!(
+        (hi_row as f64 - svg_hi).abs() <= 2.0,
+        "PNG top row {hi_row} ({:.2} A), SVG {svg_hi:.1} ({max_a:.2} A)",
+        amps(hi_row as f64)
+    );
+    assert!(
+        (lo_row as f64 - svg_lo).abs() <= 2.0,
+        "PNG bottom row {lo_row}, SVG {svg_lo:.1}"
+    );
+}

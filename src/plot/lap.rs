@@ -9,9 +9,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::palette::*;
+use super::stroke::clip_polyline;
 use super::{
-    DrawError, Drawn, Figure, Panel, PanelLayout, anchored, decimate, font, line, padded_range,
-    steps, title_strip,
+    DrawError, Drawn, Figure, Panel, PanelLayout, anchored, clipped, decimate, font, line,
+    padded_range, steps, title_strip,
 };
 use crate::model::track::Track;
 use crate::sim::Trace;
@@ -282,7 +283,7 @@ impl Figure for LapPlot<'_> {
         };
         let chart = panel.chart(&areas[5], layout, x_range.clone(), 0.5..g_top, true)?;
         let rpm_top = padded_range(tr.motor_speed_rpm.iter().copied(), 0.08, Some(0.0)).end;
-        let mut chart = chart.set_secondary_coord(x_range, 0.0..rpm_top);
+        let mut chart = chart.set_secondary_coord(x_range.clone(), 0.0..rpm_top);
         panel.mesh(&mut chart)?;
         chart
             .configure_secondary_axes()
@@ -293,15 +294,13 @@ impl Figure for LapPlot<'_> {
             .draw()
             .drawn()?;
         corner_lines(&mut chart, self.track, (0.5, g_top))?;
-        chart
-            .draw_secondary_series(LineSeries::new(
-                decimate(d, &tr.motor_speed_rpm, super::BUCKETS),
-                RPM.mix(0.8).stroke_width(1),
-            ))
-            .drawn()?;
-        chart
-            .draw_series(LineSeries::new(steps(d, &gears), GEAR.stroke_width(2)))
-            .drawn()?;
+        let rpm = decimate(d, &tr.motor_speed_rpm, super::BUCKETS);
+        for piece in clip_polyline(&rpm, &x_range, &(0.0..rpm_top)) {
+            chart
+                .draw_secondary_series(LineSeries::new(piece, RPM.mix(0.8).stroke_width(1)))
+                .drawn()?;
+        }
+        clipped(&mut chart, &steps(d, &gears), GEAR.stroke_width(2), false)?;
         Ok(())
     }
 }

@@ -18,6 +18,7 @@ pub mod convergence;
 pub mod cycle;
 pub mod lap;
 pub mod sensitivity;
+pub mod stroke;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -177,7 +178,9 @@ pub fn save(fig: &impl Figure, path: &Path) -> Result<(), PlotError> {
             // The encoder picks the format by the extension: keep `.png` last.
             let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("plot");
             let tmp = path.with_file_name(format!(".{stem}.tmp.png"));
-            let root = BitMapBackend::new(&tmp, fig.size_px()).into_drawing_area();
+            // Wide lines without plotters' mitred polygon (see `stroke`).
+            let root =
+                stroke::RoundJoins(BitMapBackend::new(&tmp, fig.size_px())).into_drawing_area();
             draw_on(fig, root).map_err(|e| PlotError::Draw {
                 path: path.to_path_buf(),
                 message: e.0,
@@ -312,7 +315,8 @@ pub(crate) const SINGLE: PanelLayout = PanelLayout {
 /// Points per series: the lowest and highest value of about each pixel column.
 pub(crate) const BUCKETS: usize = 1200;
 
-/// Draws the series `(x, y)`, decimated to [`BUCKETS`], solid or dashed.
+/// Draws the series `(x, y)`, decimated to [`BUCKETS`] and clipped to the chart's ranges, solid
+/// or dashed.
 pub(crate) fn line<DB: DrawingBackend>(
     chart: &mut ChartContext<'_, DB, XY>,
     x: &[f64],
@@ -322,13 +326,25 @@ pub(crate) fn line<DB: DrawingBackend>(
     dashed: bool,
 ) -> Result<(), DrawError> {
     let pts = decimate(x, y, BUCKETS);
-    let style = colour.stroke_width(width_px);
-    if dashed {
-        chart
-            .draw_series(DashedLineSeries::new(pts, 8, 4, style))
-            .drawn()?;
-    } else {
-        chart.draw_series(LineSeries::new(pts, style)).drawn()?;
+    clipped(chart, &pts, colour.stroke_width(width_px), dashed)
+}
+
+/// Draws the polyline `pts` clipped to the chart's ranges (one line per piece inside).
+pub(crate) fn clipped<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, XY>,
+    pts: &[(f64, f64)],
+    style: ShapeStyle,
+    dashed: bool,
+) -> Result<(), DrawError> {
+    let (xr, yr) = (chart.x_range(), chart.y_range());
+    for piece in stroke::clip_polyline(pts, &xr, &yr) {
+        if dashed {
+            chart
+                .draw_series(DashedLineSeries::new(piece, 8, 4, style))
+                .drawn()?;
+        } else {
+            chart.draw_series(LineSeries::new(piece, style)).drawn()?;
+        }
     }
     Ok(())
 }
