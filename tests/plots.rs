@@ -289,48 +289,53 @@ fn convergence_csv_is_read_by_its_column_names() {
     assert!(e.contains("row 2") && e.contains("best_cost_s"), "{e}");
 }
 
+fn gear_rows(spread_s: f64) -> Vec<GearRow> {
+    let row = |name: &str, race_time_s, energy_wh, shifts| GearRow {
+        name: name.into(),
+        race_time_s,
+        energy_wh,
+        shifts,
+        spread_s,
+    };
+    vec![
+        row("scenario thresholds 3000/1500 rpm", 1752.99, 69.87, 107),
+        row(
+            "best thresholds, one pair for all gears",
+            1487.02,
+            71.56,
+            118,
+        ),
+        row("a low gear held on each climb", 1499.5, 70.1, 90),
+    ]
+}
+
 #[test]
 fn gear_comparison_lists_every_strategy_with_its_numbers() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("gears.svg");
-    let rows = vec![
-        GearRow {
-            name: "paper 3000/1500 rpm".into(),
-            race_time_s: 1752.99,
-            energy_wh: 69.87,
-            shifts: 107,
-        },
-        GearRow {
-            name: "searched global thresholds".into(),
-            race_time_s: 1487.02,
-            energy_wh: 71.56,
-            shifts: 118,
-        },
-        GearRow {
-            name: "hold gear 2 on the climb".into(),
-            race_time_s: 1499.5,
-            energy_wh: 70.1,
-            shifts: 90,
-        },
-    ];
-    plot_gear_comparison(&rows, &p).unwrap();
+    let rows = gear_rows(3.0);
+    plot_gear_comparison(&rows, Some(1450.0), &p).unwrap();
     let s = std::fs::read_to_string(&p).unwrap();
     for label in [
-        "paper 3000/1500 rpm",
-        "searched global thresholds",
-        "hold gear 2 on the climb",
+        "scenario thresholds 3000/1500 rpm",
+        "best thresholds, one pair for all gears",
+        "a low gear held on each climb",
         "race time, s",
         "energy, W·h",
         "shifts over the race",
-        "29:13.0 (1753.0 s)",
-        "24:47.0 (1487.0 s)",
+        "29:13.0 (1753.0 s, +20.9 %)",
+        "24:47.0 (1487.0 s, +2.6 %)",
+        "lower bound 24:10.0",
         "71.6 Wh",
         "118",
         "90",
     ] {
         assert!(has_text(&s, label), "{label:?}");
     }
-    // One dot per strategy and panel; the fastest's three in green.
+    // No code identifiers.
+    assert!(texts(&s).iter().all(|t| !t.text.contains('_')));
+    // One dot per strategy and panel; 12.5 s ahead with a 3 s spread: the fastest's three in
+    // green.
     let fastest = circles(&s, &hex(palette::BATTERY));
     let others = circles(&s, &hex(palette::SEARCH));
     assert_eq!((fastest.len(), others.len()), (3, 6));
@@ -351,10 +356,70 @@ fn gear_comparison_lists_every_strategy_with_its_numbers() {
             named[0].y
         );
     }
+    // Every axis starts at zero: the dots of each panel sit at value/1.45·max of its width
+    // from the zero tick, and each panel has a "0" tick.
+    let zeros: Vec<f64> = texts(&s)
+        .into_iter()
+        .filter(|t| t.anchor == "middle" && t.text == "0")
+        .map(|t| t.x)
+        .collect();
+    assert_eq!(zeros.len(), 3, "a zero tick per panel: {zeros:?}");
+    // Race time: the dots' pixel positions are proportional to the times from that zero.
+    let mut row_dots: Vec<(f64, f64)> = others
+        .iter()
+        .chain(&fastest)
+        .filter(|c| c.0 < 780.0)
+        .copied()
+        .collect();
+    row_dots.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let z = zeros.iter().copied().fold(f64::INFINITY, f64::min);
+    let k = (row_dots[0].0 - z) / rows[0].race_time_s;
+    for (d, r) in row_dots.iter().zip(&rows) {
+        // Within a pixel and a half of where a zero-based axis puts it.
+        let t = (d.0 - z) / k;
+        assert!(
+            (t - r.race_time_s).abs() < 1.5 / k,
+            "{t} vs {}",
+            r.race_time_s
+        );
+    }
+    // The bound: a dashed line in the race-time panel at its time.
+    let bound_x = z + k * 1450.0;
+    let dashes: Vec<_> = polylines(&s, &hex(palette::BOUND))
+        .into_iter()
+        .filter(|l| l.iter().all(|p| (p.0 - bound_x).abs() < 1.5))
+        .collect();
+    assert!(
+        dashes.len() >= 3,
+        "bound dashes at {bound_x}: {}",
+        dashes.len()
+    );
     assert!(matches!(
-        plot_gear_comparison(&[], &p),
+        plot_gear_comparison(&[], None, &p),
         Err(PlotError::Data(_))
     ));
+}
+
+/// Rows closer than their seed spread are not ranked: no dot is green.
+#[test]
+fn gear_comparison_ranks_no_row_within_the_seed_spread() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("gears.svg");
+    // 12.5 s between the two fastest, 16 s spread.
+    let rows = gear_rows(16.0);
+    assert_eq!(evlap::plot::compare::ranked_fastest(&rows), None);
+    assert_eq!(
+        evlap::plot::compare::ranked_fastest(&gear_rows(3.0)),
+        Some(1)
+    );
+    plot_gear_comparison(&rows, None, &p).unwrap();
+    let s = std::fs::read_to_string(&p).unwrap();
+    assert!(circles(&s, &hex(palette::BATTERY)).is_empty());
+    assert_eq!(circles(&s, &hex(palette::SEARCH)).len(), 9);
+    assert!(texts(&s).iter().any(|t| {
+        t.text
+            .contains("no row is ahead of the others by more than the seed spread")
+    }));
 }
 
 #[test]
@@ -609,4 +674,31 @@ fn png_and_svg_of_one_trace_draw_the_same_series_extremes() {
         (lo_row as f64 - svg_lo).abs() <= 2.0,
         "PNG bottom row {lo_row}, SVG {svg_lo:.1}"
     );
+}
+
+/// The phase names of a convergence figure do not overlap: a baseline of 64 evaluations in
+/// 1641 is 42 px wide, less than its name, so "swarm" goes a line down.
+#[test]
+fn convergence_phase_labels_do_not_overlap() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("convergence.svg");
+    plot_convergence("kv40-race — race", &convergence_rows(None), &p).unwrap();
+    let s = std::fs::read_to_string(&p).unwrap();
+    let boxes: Vec<(String, f64, f64, f64, f64)> = ["baseline", "swarm", "polish"]
+        .iter()
+        .map(|n| {
+            let t = text(&s, n);
+            assert_eq!(t.anchor, "start", "{n}");
+            let (w, h) = evlap::plot::text_size_px(n, 13.0).unwrap();
+            (n.to_string(), t.x, t.y, t.x + w as f64, t.y + h as f64)
+        })
+        .collect();
+    // The first two start closer than the first is wide: the check below can fail.
+    assert!(boxes[1].1 < boxes[0].3, "{boxes:?}");
+    for (i, a) in boxes.iter().enumerate() {
+        for b in &boxes[i + 1..] {
+            let apart = a.3 <= b.1 || b.3 <= a.1 || a.4 <= b.2 || b.4 <= a.2;
+            assert!(apart, "{} and {} overlap: {a:?} {b:?}", a.0, b.0);
+        }
+    }
 }

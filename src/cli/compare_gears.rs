@@ -22,7 +22,9 @@ use super::optimise::Objective;
 /// Each strategy gets its target-speed and current-cap profiles re-optimised under the same race
 /// rules (the same pack, so the same energy budget) with the same search budget and seed, each
 /// search seeded with the lower bound's speed profile. A row still moves by a few seconds with
-/// --seed: rows closer than that are not ranked.
+/// --seed: rows closer than that are not ranked (gears.svg colours no row fastest unless it is
+/// ahead of every other by more than the seed spread measured at this budget: 3 s from 12000
+/// evaluations, 16 s below, measured at 4000; smaller budgets spread more).
 /// Writes gears.csv and one strategy file per row into DIR, and prints the table, with each
 /// row's gap to the lower bound that holds any gear strategy.
 #[derive(Debug, clap::Args)]
@@ -63,9 +65,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let climbs = sc.track.steepest_climbs(common::CLIMB_WINDOW_M, a.climbs);
     let paper = sc.strategy.shift.clone();
     let (up, ratio) = (common::SHIFT_UP_RPM, common::SHIFT_DOWN_RATIO);
-    let cases: Vec<(&str, String, ShiftSpace)> = vec![
+    // Per row: the code name (files and CSV), the description, the picture's name, the space.
+    let cases: Vec<(&str, String, String, ShiftSpace)> = vec![
         (
             "paper",
+            format!(
+                "scenario thresholds {:.0}/{:.0} rpm",
+                paper.base.up_rpm[0], paper.base.down_rpm[0]
+            ),
             format!(
                 "scenario thresholds {:.0}/{:.0} rpm",
                 paper.base.up_rpm[0], paper.base.down_rpm[0]
@@ -75,16 +82,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (
             "global",
             "best global thresholds".into(),
+            "best thresholds, one pair for all gears".into(),
             common::GLOBAL_SHIFT,
         ),
         (
             "per_gear",
             "thresholds per gear".into(),
+            "best thresholds for each gear".into(),
             common::PER_GEAR_SHIFT,
         ),
         (
             "per_section",
             "global + own thresholds and highest gear on each climb".into(),
+            "own thresholds and top gear on each climb".into(),
             ShiftSpace::Sections {
                 up_rpm: up,
                 down_ratio: ratio,
@@ -95,6 +105,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         (
             "hold_low_gear",
             "scenario thresholds, a low gear held on each climb".into(),
+            "a low gear held on each climb".into(),
             ShiftSpace::HoldLowGear {
                 base: paper.clone(),
                 sections: climbs.clone(),
@@ -135,7 +146,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "strategy,description,feasible,race_time_s,energy_wh,shifts,attack_times_s,evaluations,bound_s,gap\n",
     );
     let mut table = Vec::new();
-    for (name, description, shift_space) in cases {
+    for (name, description, label, shift_space) in cases {
         let space = common::default_space(
             &sc,
             rules.attacks,
@@ -199,23 +210,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 "does not count"
             }
         );
-        table.push((name, description, o));
+        table.push((name, description, label, o));
     }
     write_atomic(&out.join("gears.csv"), csv.as_bytes())?;
     if let Some(format) = a.plots.format() {
         let rows: Vec<evlap::plot::compare::GearRow> = table
             .iter()
-            .filter(|(_, _, o)| o.outcome.feasible())
-            .map(|(name, _, o)| evlap::plot::compare::GearRow {
-                name: name.to_string(),
+            .filter(|(_, _, _, o)| o.outcome.feasible())
+            .map(|(_, _, label, o)| evlap::plot::compare::GearRow {
+                name: label.clone(),
                 race_time_s: o.outcome.total_time_s,
                 energy_wh: o.outcome.energy_wh(),
                 shifts: o.outcome.attacks.iter().map(|x| x.shifts).sum(),
+                spread_s: seed_spread_s(a.evals),
             })
             .collect();
         if !rows.is_empty() {
             evlap::plot::compare::plot_gear_comparison(
                 &rows,
+                bound_s,
                 &evlap::plot::picture_path(&out.join("gears.csv"), format),
             )?;
         }
@@ -224,7 +237,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "\n{:<14} {:<55} {:>10} {:>9} {:>7} {:>7}",
         "strategy", "", "race", "energy", "shifts", "gap"
     );
-    for (name, description, o) in &table {
+    for (name, description, _, o) in &table {
         println!(
             "{:<14} {:<55} {:>10} {:>7.2}Wh {:>7} {:>7}",
             name,
@@ -237,4 +250,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// How far a row's race time moves with the seed at `evals` evaluations per strategy, s: the
+/// spreads measured on kv40-race over seeds 1–3 (3 s at 12000, 16 s at 4000; a smaller budget
+/// spreads at least as much as 4000).
+fn seed_spread_s(evals: u64) -> f64 {
+    if evals >= 12000 { 3.0 } else { 16.0 }
 }

@@ -9,6 +9,7 @@ use plotters::prelude::*;
 use super::palette::*;
 use super::{DrawError, Drawn, Figure, Panel, PlotError, font, padded_range, steps, title_strip};
 use crate::report::format::mmss;
+use plotters::style::text_anchor::{HPos, VPos};
 
 /// One row of `convergence.csv`, as `evlap optimise` writes it and the picture reads it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -213,15 +214,33 @@ impl Figure for ConvergencePlot<'_> {
                 PathElement::new(vec![(x, y.start), (x, y.end)], CORNER.stroke_width(1))
             }))
             .drawn()?;
-        chart
-            .draw_series(starts.iter().filter(|(_, n)| !n.is_empty()).map(|&(x, n)| {
-                Text::new(
-                    n.to_string(),
-                    (x + 0.005 * x_max, y.end - 0.04 * (y.end - y.start)),
-                    font(13.0),
-                )
-            }))
+        // Phase names at their starts, each moved down a line until its box overlaps none
+        // placed before it (a short phase would print its name over the next one's).
+        let named: Vec<(f64, &str)> = starts
+            .iter()
+            .filter(|(_, n)| !n.is_empty())
+            .copied()
+            .collect();
+        let boxes: Vec<(i32, i32)> = named
+            .iter()
+            .map(|&(x, n)| {
+                let (px, _) = chart.backend_coord(&(x, y.end));
+                let w = root
+                    .estimate_text_size(n, &font(PHASE_PX))
+                    .map_or(8 * n.len() as i32, |(w, _)| w as i32);
+                (px + 4, w)
+            })
+            .collect();
+        let (_, top_px) = chart.backend_coord(&(0.0, y.end));
+        for ((&(_, n), &(px, _)), row) in named.iter().zip(&boxes).zip(label_rows(&boxes)) {
+            let py = top_px + 4 + (row as f64 * 1.3 * PHASE_PX) as i32;
+            root.draw(&Text::new(
+                n.to_string(),
+                (px, py),
+                super::anchored(PHASE_PX, HPos::Left, VPos::Top),
+            ))
             .drawn()?;
+        }
         // Best so far, one colour per run of feasibility.
         let mut k = 0;
         while k < p.len() {
@@ -251,5 +270,39 @@ impl Figure for ConvergencePlot<'_> {
                 .drawn()?;
         }
         Ok(())
+    }
+}
+
+/// Size of the phase names, px.
+const PHASE_PX: f64 = 13.0;
+
+/// The line (0 = top) of each label whose box spans `x .. x + width` px, in order: the first
+/// line on which it overlaps (with a 6 px gap) no label placed before it.
+pub fn label_rows(boxes: &[(i32, i32)]) -> Vec<usize> {
+    let mut placed: Vec<(i32, i32, usize)> = Vec::new();
+    let mut rows = Vec::with_capacity(boxes.len());
+    for &(x, w) in boxes {
+        let row = (0..)
+            .find(|r| {
+                !placed
+                    .iter()
+                    .any(|&(a, b, pr)| pr == *r && x < b + 6 && a < x + w + 6)
+            })
+            .unwrap_or(0);
+        placed.push((x, x + w, row));
+        rows.push(row);
+    }
+    rows
+}
+
+#[cfg(test)]
+mod label_tests {
+    use super::label_rows;
+
+    #[test]
+    fn overlapping_labels_go_down_a_line() {
+        assert_eq!(label_rows(&[(0, 60), (40, 50), (200, 50)]), vec![0, 1, 0]);
+        assert_eq!(label_rows(&[(0, 60), (10, 50), (20, 50)]), vec![0, 1, 2]);
+        assert_eq!(label_rows(&[(0, 10), (30, 10)]), vec![0, 0]);
     }
 }

@@ -319,13 +319,17 @@ pub struct CardStrip<'a> {
     pub marks_m: Vec<f64>,
 }
 
+/// Size of the card strip, px. The card prints it across the page's 194 mm, so a pixel is
+/// 0.23 mm and the 13 px tick labels print at 8.5 pt.
+pub const CARD_STRIP_PX: (u32, u32) = (840, 250);
+
 impl Figure for CardStrip<'_> {
     fn size_px(&self) -> (u32, u32) {
-        (WIDTH_PX, 330)
+        CARD_STRIP_PX
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
-        let (top, bottom) = root.split_vertically(110);
+        let (top, bottom) = root.split_vertically(92);
         elevation_panel(&top, self.track, None)?;
         let x = 0.0..self.track.length_m;
         let all = self
@@ -343,7 +347,7 @@ impl Figure for CardStrip<'_> {
             ..LAYOUT
         };
         let mut chart = Panel {
-            title: "the car's speed (simulated); ticks: where the card's rows start",
+            title: "speed; ticks: rows",
             legend: &legend,
             y_desc: "speed, km/h",
             x_desc: Some("distance from the line, m"),

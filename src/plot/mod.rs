@@ -239,6 +239,15 @@ pub mod palette {
     ];
 }
 
+/// Width and height of `text` at `size_px` in the figures' font, px (as the layout measures it).
+pub fn text_size_px(text: &str, size_px: f64) -> Result<(u32, u32), PlotError> {
+    ensure_font()?;
+    font(size_px)
+        .font
+        .box_size(text)
+        .map_err(|e| PlotError::Data(format!("cannot measure {text:?}: {e}")))
+}
+
 /// The text style of the figures at `size_px`.
 pub(crate) fn font(size_px: f64) -> TextStyle<'static> {
     TextStyle::from((FONT_FAMILY, size_px).into_font()).color(&BLACK)
