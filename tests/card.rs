@@ -55,6 +55,36 @@ fn race_and_card(dir: &Path) -> PathBuf {
     race
 }
 
+/// Every text of the strip prints at 8 pt or more: the page's content is 210 mm less two 8 mm
+/// margins wide, the strip spans it, so a font of `f` px in an SVG `w` px wide prints at
+/// f · 194 / w mm.
+fn assert_strip_text_prints_at_8_pt(strip: &str, html: &str) {
+    assert!(html.contains("@page { size: A4 portrait; margin: 8mm; }"));
+    assert!(html.contains(".strip svg { width: 100%;"));
+    let attr = |tag: &str, name: &str| -> f64 {
+        let key = format!("{name}=\"");
+        let i = tag
+            .find(&key)
+            .unwrap_or_else(|| panic!("no {name} in {tag}"))
+            + key.len();
+        let j = tag[i..].find('"').unwrap() + i;
+        tag[i..j].trim_end_matches("px").parse().unwrap()
+    };
+    let width_px = attr(&strip[..strip.find('>').unwrap()], "width");
+    let mm_per_px = (210.0 - 2.0 * 8.0) / width_px;
+    let sizes: Vec<f64> = strip
+        .split("<text ")
+        .skip(1)
+        .map(|t| attr(&t[..t.find('>').unwrap()], "font-size"))
+        .collect();
+    assert!(sizes.len() > 20, "the strip's texts: {}", sizes.len());
+    let smallest_pt = sizes.iter().copied().fold(f64::INFINITY, f64::min) * mm_per_px / 0.3528;
+    assert!(
+        smallest_pt >= 8.0,
+        "the strip's smallest text prints at {smallest_pt:.1} pt"
+    );
+}
+
 fn between<'a>(html: &'a str, a: &str, b: &str) -> &'a str {
     let i = html.find(a).unwrap_or_else(|| panic!("no {a:?}"));
     let j = html[i..].find(b).unwrap() + i;
@@ -91,9 +121,14 @@ fn the_card_lists_what_the_simulated_car_does() {
         }
         let strip = between(p, "<svg", "</svg>");
         assert!(strip.contains("speed, km/h") && strip.contains("T11"));
+        assert_strip_text_prints_at_8_pt(strip, &html);
         // At least 10 pt for the table.
         assert!(html.contains("table.actions td, table.actions th { font-size: 10pt;"));
     }
+
+    // A folder without `optimise --robust` shows no odds.
+    assert!(!html.contains("P(count)") && !html.contains("class=\"robust\""));
+    assert!(card.get("robust").is_none());
 
     // Every row against the simulated race, re-run here.
     let plan = load_strategy(&race.join("strategy.toml"), 8, sc.track.length_m, 3).unwrap();
@@ -337,6 +372,37 @@ fn card_needs_a_result_folder_and_its_scenario() {
     let (code, _, err) = evlap(&["card", race.to_str().unwrap()]);
     assert_ne!(code, 0);
     assert!(err.contains("--scenario"), "{err}");
+    // Its inputs are verified: a missing, empty or damaged summary.json or scenario.toml is
+    // bad input, naming the file.
+    let broken = dir.path().join("broken");
+    for (file, text) in [
+        ("summary.json", None),
+        ("summary.json", Some("")),
+        ("summary.json", Some("{")),
+        ("scenario.toml", None),
+        ("scenario.toml", Some("{")),
+    ] {
+        let _ = std::fs::remove_dir_all(&broken);
+        std::fs::create_dir(&broken).unwrap();
+        for f in ["strategy.toml", "summary.json", "scenario.toml"] {
+            std::fs::copy(race.join(f), broken.join(f)).unwrap();
+        }
+        match text {
+            None => std::fs::remove_file(broken.join(file)).unwrap(),
+            Some(t) => std::fs::write(broken.join(file), t).unwrap(),
+        }
+        let (code, _, err) = evlap(&[
+            "card",
+            broken.to_str().unwrap(),
+            "--scenario",
+            "scenarios/kv40-race.toml",
+        ]);
+        assert_eq!(code, 2, "{file} {text:?}: {err}");
+        assert!(
+            err.contains(&broken.join(file).display().to_string()),
+            "{file} {text:?} named: {err}"
+        );
+    }
     // Another scenario than the one the result copies.
     let (code, _, err) = evlap(&[
         "card",
@@ -344,6 +410,115 @@ fn card_needs_a_result_folder_and_its_scenario() {
         "--scenario",
         "scenarios/ene1-suzuka.toml",
     ]);
-    assert_ne!(code, 0);
+    assert_eq!(code, 2);
     assert!(err.contains("differs from"), "{err}");
+}
+
+/// A small `optimise --robust` folder: its card shows the printed plan's P(count) with its
+/// interval from summary.json's `robust` table, the other plan's, and one or two things to
+/// watch from the plan's failure drivers; `card --robust` prints the robust plan.
+#[test]
+fn a_robust_folder_puts_the_odds_and_what_to_watch_on_the_card() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("opt");
+    let (code, _, err) = evlap(&[
+        "optimise",
+        "scenarios/kv40-race.toml",
+        "--evals",
+        "80",
+        "--target-knots",
+        "8",
+        "--cap-knots",
+        "4",
+        "--population",
+        "16",
+        "--bound-solves",
+        "0",
+        "--robust",
+        "--samples",
+        "4",
+        "--robust-evals",
+        "16",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &summary["robust"];
+    for (flag, printed, other) in [
+        (None, "deterministic", "robust"),
+        (Some("--robust"), "robust", "deterministic"),
+    ] {
+        let mut args = vec![
+            "card",
+            out.to_str().unwrap(),
+            "--recovery-grid",
+            "3",
+            "--recovery-rounds",
+            "1",
+            "--soc-deficits",
+            "0.05",
+        ];
+        args.extend(flag);
+        let (code, _, err) = evlap(&args);
+        assert_eq!(code, 0, "{err}");
+        let html = std::fs::read_to_string(out.join("card.html")).unwrap();
+        let card: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("card.json")).unwrap()).unwrap();
+        let p = &r[printed];
+        let odds = |p: &serde_json::Value| {
+            format!(
+                "P(count) <b>{:.3}</b> (95 % interval {:.3}–{:.3})",
+                p["p_count"].as_f64().unwrap(),
+                p["p_count_ci"][0].as_f64().unwrap(),
+                p["p_count_ci"][1].as_f64().unwrap()
+            )
+        };
+        let pages: Vec<&str> = html.split("<section class=\"page\"").skip(1).collect();
+        assert_eq!(pages.len(), 3);
+        for page in &pages {
+            let block = between(page, "<div class=\"robust\">", "</div>");
+            let this = block
+                .find(&odds(p))
+                .unwrap_or_else(|| panic!("{printed}: {block}"));
+            let that = block
+                .find(&odds(&r[other]))
+                .unwrap_or_else(|| panic!("{other}: {block}"));
+            assert!(this < that, "the printed plan first: {block}");
+            assert!(block.contains("2000 sampled cars"), "{block}");
+        }
+        // What to watch: one line per strongest driver (at most two), naming its parameter's
+        // gauge, and card.json carries them.
+        let drivers: Vec<&str> = p["drivers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d.as_str().unwrap())
+            .collect();
+        let watch: Vec<&str> = card["robust"]["watch"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| w.as_str().unwrap())
+            .collect();
+        assert_eq!(
+            watch.len(),
+            drivers.len().min(2),
+            "{watch:?} from {drivers:?}"
+        );
+        for (w, d) in watch.iter().zip(&drivers) {
+            assert!(w.starts_with("watch the "), "{w}");
+            let detail = d.split_once(": ").unwrap().1;
+            assert!(w.contains(detail), "{w} carries {d}");
+            let breaker = d.starts_with("breaker_") || d.starts_with("ambient_temperature_c");
+            assert_eq!(
+                w.starts_with("watch the breaker heat in attack "),
+                breaker,
+                "{w}"
+            );
+            assert!(html.contains(&format!("<li>{w}</li>")), "{w} on the page");
+        }
+    }
 }

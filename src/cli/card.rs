@@ -4,11 +4,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use evlap::io::Scenario;
 use evlap::io::results::{write_atomic, write_json};
 use evlap::io::strategy_file::load_strategy;
+use evlap::io::{InputError, Scenario};
 use evlap::report::card::{CardSettings, build_card, card_html};
 use evlap::report::format::mmss;
+use evlap::report::race::RaceFigures;
+use evlap::report::robust::{PlanOdds, RobustInput};
+
+use super::robust::{PlanFigures, RobustSummary};
 
 /// Make the driver's card of a result folder: card.html, one printable A4 page per attack.
 ///
@@ -20,7 +24,11 @@ use evlap::report::format::mmss;
 /// (re-simulated). Then recovery rules in the same terms: if the SOC after an attack is behind
 /// the plan, what to do differently (the attacks left re-optimised from that state), with the
 /// time cost of the rule and of holding the plan. Also writes card.json with every number. The scenario is the one in run.json
-/// (optimise), or --scenario; it must be the one the folder's scenario.toml copies.
+/// (optimise), or --scenario; it must be the one the folder's scenario.toml copies. If the
+/// folder's summary.json has a `robust` table (`optimise --robust`), every page shows the
+/// plan's P(count) on the sampled cars with its interval, the other plan's, and what the driver
+/// should watch (from the plan's strongest failure drivers). A missing or damaged summary.json
+/// or scenario.toml is exit 2.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Result folder of `evlap optimise` or `evlap race`.
@@ -43,6 +51,9 @@ pub struct Args {
     /// Pattern-search rounds of the recovery search.
     #[arg(long, default_value_t = 8)]
     recovery_rounds: usize,
+    /// Make the card of robust_strategy.toml (`optimise --robust`) instead of best_strategy.toml.
+    #[arg(long)]
+    robust: bool,
 }
 
 /// The scenario the folder was made with.
@@ -68,16 +79,31 @@ fn scenario_of(dir: &Path, given: Option<&Path>) -> anyhow::Result<Scenario> {
             )
         }
     };
-    let sc = Scenario::load(&path)?;
     let copy = dir.join("scenario.toml");
-    if let Ok(text) = std::fs::read_to_string(&copy)
-        && text != sc.text
-    {
-        bail!(
-            "{} differs from {}, the scenario the result was made with: pass that one with --scenario",
-            path.display(),
-            copy.display()
-        );
+    let text = match std::fs::read_to_string(&copy) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(InputError::file(
+                &copy,
+                "missing: a result folder keeps a copy of its scenario",
+            )
+            .into());
+        }
+        Err(e) => return Err(InputError::file(&copy, e.to_string()).into()),
+    };
+    if let Err(e) = text.parse::<toml::Table>() {
+        return Err(InputError::file(&copy, format!("damaged, not TOML: {e}")).into());
+    }
+    let sc = Scenario::load(&path)?;
+    if text != sc.text {
+        return Err(InputError::file(
+            &copy,
+            format!(
+                "differs from {}, the scenario given: pass the one the result was made with to --scenario",
+                path.display()
+            ),
+        )
+        .into());
     }
     Ok(sc)
 }
@@ -93,25 +119,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.soc_deficits.iter().all(|d| *d > 0.0 && *d < 1.0),
         "--soc-deficits must lie in (0, 1)"
     );
-    let sc = scenario_of(dir, a.scenario.as_deref())?;
-    let strategy_path = ["best_strategy.toml", "strategy.toml"]
+    let names: &[&str] = if a.robust {
+        &["robust_strategy.toml"]
+    } else {
+        &["best_strategy.toml", "strategy.toml"]
+    };
+    let strategy_path = names
         .iter()
         .map(|n| dir.join(n))
         .find(|p| p.exists())
         .with_context(|| {
             format!(
-                "{}: no best_strategy.toml or strategy.toml: not a folder of `evlap optimise` or `evlap race`",
-                dir.display()
+                "{}: no {}: not a folder of `evlap optimise`{} or `evlap race`",
+                dir.display(),
+                names.join(" or "),
+                if a.robust { " --robust" } else { "" }
             )
         })?;
-    let summary: Option<serde_json::Value> = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
-    let objective = summary
-        .as_ref()
-        .and_then(|s| s.get("objective")?.as_str().map(String::from))
-        .unwrap_or_else(|| "race".into());
-    let rules = if objective == "lap" {
+    let sc = scenario_of(dir, a.scenario.as_deref())?;
+    let summary = read_summary(dir)?;
+    let rules = if summary.objective == "lap" {
         sc.lap_rules()
     } else {
         sc.race
@@ -139,15 +166,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             refine_rounds: a.recovery_rounds,
             ..Default::default()
         },
+        robust: summary
+            .robust
+            .as_ref()
+            .map(|r| robust_input(r, &strategy_path)),
     };
     let mut card = build_card(&sc, &plan, &rules, &note, &settings)?;
     card.result_dir = dir.display().to_string();
     card.date = today();
-    if let Some(t) = summary
-        .as_ref()
-        .and_then(|s| s.get("race_time_s")?.as_f64())
-        && (t - card.race_time_s).abs() > 1e-6 * t.abs().max(1.0)
-    {
+    // The folder's race time of this plan: the summary's for the optimum, the robust table's
+    // nominal time for the robust plan.
+    let t = match (&summary.robust, is_robust_plan(&strategy_path)) {
+        (Some(r), true) => r.robust.nominal_time_s,
+        _ => summary.figures.race_time_s,
+    };
+    if (t - card.race_time_s).abs() > 1e-6 * t.abs().max(1.0) {
         bail!(
             "{}: the folder's summary says {:.3} s, its strategy re-runs to {:.3} s: the scenario or evlap changed since",
             dir.display(),
@@ -199,4 +232,64 @@ fn today() -> String {
         .map_or(0, |d| d.as_secs());
     let (y, m, d) = evlap::io::results::civil_from_days((secs / 86_400) as i64);
     format!("{y:04}-{m:02}-{d:02}")
+}
+
+/// What the card reads of `summary.json`, through the types that write it: the race figures
+/// (`RaceFigures`, flattened into the summary), the objective, and `optimise --robust`'s table.
+#[derive(Debug, serde::Deserialize)]
+struct FolderSummary {
+    /// `race` or `lap`.
+    objective: String,
+    #[serde(flatten)]
+    figures: RaceFigures,
+    #[serde(default)]
+    robust: Option<RobustSummary>,
+}
+
+/// Reads the folder's `summary.json`: missing, unreadable or damaged is bad input (exit 2).
+fn read_summary(dir: &Path) -> anyhow::Result<FolderSummary> {
+    let path = dir.join("summary.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(InputError::file(
+                &path,
+                "missing: not a folder of `evlap optimise` or `evlap race`",
+            )
+            .into());
+        }
+        Err(e) => return Err(InputError::file(&path, e.to_string()).into()),
+    };
+    serde_json::from_str(&text).map_err(|e| InputError::file(&path, format!("damaged: {e}")).into())
+}
+
+/// Whether the card is made from the robust plan.
+fn is_robust_plan(strategy: &Path) -> bool {
+    strategy.file_name().and_then(|n| n.to_str()) == Some("robust_strategy.toml")
+}
+
+/// The card's robust figures: the printed plan's odds and failure drivers, and the other's.
+fn robust_input(r: &RobustSummary, strategy: &Path) -> RobustInput {
+    let odds = |name: &str, f: &PlanFigures| PlanOdds {
+        plan: name.to_string(),
+        p_count: f.p_count,
+        p_count_ci: f.p_count_ci,
+        nominal_time_s: f.nominal_time_s,
+    };
+    let (det, rob) = (
+        odds("best_strategy.toml, the optimum", &r.deterministic),
+        odds("robust_strategy.toml, the robust plan", &r.robust),
+    );
+    let (plan, drivers, other) = if is_robust_plan(strategy) {
+        (rob, r.robust.drivers.clone(), det)
+    } else {
+        (det, r.deterministic.drivers.clone(), rob)
+    };
+    RobustInput {
+        plan,
+        drivers,
+        other: Some(other),
+        cars: r.out_of_sample_cars,
+        finish_prob: r.finish_prob,
+    }
 }

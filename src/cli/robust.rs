@@ -31,7 +31,7 @@ pub struct RobustSettings {
 }
 
 /// One plan's out-of-sample figures.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PlanFigures {
     /// P(count).
     pub p_count: f64,
@@ -50,7 +50,7 @@ pub struct PlanFigures {
 }
 
 /// `summary.json`'s `robust` table.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RobustSummary {
     /// The robust plan's out-of-sample P(count).
     pub p_count: f64,

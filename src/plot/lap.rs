@@ -95,22 +95,46 @@ fn corner_lines<DB: DrawingBackend>(
 }
 
 /// The elevation panel with the corners named: shaded from entry to exit, the turn number
-/// above the apex (two rows, so that close corners stay readable).
+/// above the apex, a line lower where it would overlap a name to its left (so that close
+/// corners stay readable); the profile sits below the names.
 pub(crate) fn elevation_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     track: &Track,
     x_desc: Option<&str>,
+    layout: PanelLayout,
 ) -> Result<(), DrawError> {
     let z = track.node_elevations_m();
     let r = padded_range(z.iter().copied(), 0.15, None);
-    let y = r.start..(r.end + 0.45 * (r.end - r.start));
+    // Where the names go, from the plotting area's width (the chart's margins and label areas).
+    let (w_px, h_px) = area.dim_in_pixel();
+    let (x0, x1) = (
+        8.0 + layout.left_px as f64,
+        w_px as f64 - layout.right_px as f64,
+    );
+    let apex_px = |m: f64| x0 + (x1 - x0) * m / track.length_m;
+    let boxes: Vec<(i32, i32)> = track
+        .corners
+        .iter()
+        .map(|c| {
+            let w = area
+                .estimate_text_size(&corner_label(c.turn), &font(CORNER_PX))
+                .map_or(24, |(w, _)| w as i32);
+            (apex_px(c.apex_m) as i32 - w / 2, w)
+        })
+        .collect();
+    let rows = super::convergence::label_rows(&boxes);
+    let lines = rows.iter().max().map_or(1, |m| m + 1);
+    let plot_h = (h_px as f64 - (super::HEADER_PX + 4 + layout.bottom_px) as f64).max(20.0);
+    let line_px = CORNER_PX + 2.0;
+    let band_px = (lines as f64 * line_px + 2.0).min(0.7 * plot_h);
+    let y = r.start..(r.end + band_px / (plot_h - band_px) * (r.end - r.start));
     let mut chart = Panel {
         title: "elevation and corners",
         legend: &[],
         y_desc: "elevation, m",
         x_desc,
     }
-    .build(area, LAYOUT, 0.0..track.length_m, y.clone())?;
+    .build(area, layout, 0.0..track.length_m, y.clone())?;
     chart
         .draw_series(track.corners.iter().map(|c| {
             Rectangle::new(
@@ -121,19 +145,22 @@ pub(crate) fn elevation_panel<DB: DrawingBackend>(
         .drawn()?;
     elevation_fill(&mut chart, track, y.start, 0.8)?;
     corner_lines(&mut chart, track, (y.start, y.end))?;
-    let span = y.end - y.start;
+    let per_px = (y.end - y.start) / plot_h;
     chart
-        .draw_series(track.corners.iter().enumerate().map(|(i, c)| {
-            let row = if i % 2 == 0 { 0.93 } else { 0.80 };
+        .draw_series(track.corners.iter().zip(&rows).map(|(c, &row)| {
+            let below_top_px = 1.0 + (row as f64 + 0.5) * line_px;
             Text::new(
                 corner_label(c.turn),
-                (c.apex_m, y.start + row * span),
-                anchored(13.0, HPos::Center, VPos::Center),
+                (c.apex_m, y.end - below_top_px * per_px),
+                anchored(CORNER_PX, HPos::Center, VPos::Center),
             )
         }))
         .drawn()?;
     Ok(())
 }
+
+/// Size of the corner names, px.
+const CORNER_PX: f64 = 13.0;
 
 impl Figure for LapPlot<'_> {
     fn size_px(&self) -> (u32, u32) {
@@ -157,7 +184,7 @@ impl Figure for LapPlot<'_> {
         }
 
         // 1. Elevation and corners.
-        elevation_panel(&areas[0], self.track, None)?;
+        elevation_panel(&areas[0], self.track, None, LAYOUT)?;
 
         // 2. Speed over the elevation profile.
         let speed = kmh(&tr.speed_mps);
@@ -320,8 +347,9 @@ pub struct CardStrip<'a> {
 }
 
 /// Size of the card strip, px. The card prints it across the page's 194 mm, so a pixel is
-/// 0.23 mm and the 13 px tick labels print at 8.5 pt.
-pub const CARD_STRIP_PX: (u32, u32) = (840, 250);
+/// 0.28 mm and the 13 px labels (which plotters writes as 10.5–12.1 px fonts, by their glyphs)
+/// print at 8.2 pt and more.
+pub const CARD_STRIP_PX: (u32, u32) = (700, 230);
 
 impl Figure for CardStrip<'_> {
     fn size_px(&self) -> (u32, u32) {
@@ -329,8 +357,8 @@ impl Figure for CardStrip<'_> {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
-        let (top, bottom) = root.split_vertically(92);
-        elevation_panel(&top, self.track, None)?;
+        let (top, bottom) = root.split_vertically(112);
+        elevation_panel(&top, self.track, None, STRIP_LAYOUT)?;
         let x = 0.0..self.track.length_m;
         let all = self
             .speeds
@@ -342,17 +370,13 @@ impl Figure for CardStrip<'_> {
         if self.speeds.len() > 1 {
             legend.push(("other attacks", OTHER_ATTACK, true));
         }
-        let layout = PanelLayout {
-            bottom_px: 56,
-            ..LAYOUT
-        };
         let mut chart = Panel {
-            title: "speed; ticks: rows",
+            title: "speed; ticks: rows; x: m from the line",
             legend: &legend,
             y_desc: "speed, km/h",
-            x_desc: Some("distance from the line, m"),
+            x_desc: None,
         }
-        .build(&bottom, layout, x, 0.0..y_top)?;
+        .build(&bottom, STRIP_LAYOUT, x, 0.0..y_top)?;
         corner_lines(&mut chart, self.track, (0.0, y_top))?;
         chart
             .draw_series(self.marks_m.iter().map(|&m| {
@@ -370,6 +394,13 @@ impl Figure for CardStrip<'_> {
         Ok(())
     }
 }
+
+/// The card strip's panels (both the same, so that their distance axes line up).
+const STRIP_LAYOUT: PanelLayout = PanelLayout {
+    left_px: 70,
+    right_px: 16,
+    bottom_px: 26,
+};
 
 /// Grey of the other attacks on a card strip.
 const OTHER_ATTACK: RGBColor = RGBColor(150, 150, 150);

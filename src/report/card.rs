@@ -12,6 +12,7 @@
 //! simulating the result.
 
 use super::actions::{ActionRow, Change, actions, changes};
+use super::robust::{RobustInput, RobustNote, robust_html, watch};
 use crate::io::Scenario;
 use crate::opt::recovery::{MarkerRecovery, RecoverySettings, recovery_rules};
 use crate::opt::tolerance::{Stretch, Tolerance, tolerances};
@@ -36,6 +37,8 @@ pub struct CardSettings {
     pub delta_mps: f64,
     /// The recovery search.
     pub recovery: RecoverySettings,
+    /// The plan's odds on the uncertain car, if the folder has them (`optimise --robust`).
+    pub robust: Option<RobustInput>,
 }
 
 impl Default for CardSettings {
@@ -43,6 +46,7 @@ impl Default for CardSettings {
         Self {
             delta_mps: 1.0 / 3.6,
             recovery: RecoverySettings::default(),
+            robust: None,
         }
     }
 }
@@ -137,6 +141,9 @@ pub struct DriverCard {
     pub attacks: Vec<AttackCard>,
     /// The recovery search's figures, one per end of an attack but the last.
     pub recovery: Vec<MarkerRecovery>,
+    /// The plan's odds on the uncertain car and what to watch (`optimise --robust` folders).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<RobustNote>,
 }
 
 /// Computes the card of `plan` on the scenario's car and track under `rules`.
@@ -286,11 +293,18 @@ pub fn build_card(
         delta_kmh: settings.delta_mps * 3.6,
         attacks: pages,
         recovery,
+        robust: settings.robust.as_ref().map(|r| RobustNote {
+            plan: r.plan.clone(),
+            other: r.other.clone(),
+            cars: r.cars,
+            finish_prob: r.finish_prob,
+            watch: watch(&r.drivers, &runs, track),
+        }),
     })
 }
 
 /// Text for HTML.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -383,6 +397,9 @@ fn page_html(card: &DriverCard, p: &AttackCard, h: &mut String) {
         s.max_battery_current_a,
         s.shifts,
     ));
+    if let Some(r) = &card.robust {
+        h.push_str(&robust_html(r));
+    }
     h.push_str("<div class=\"strip\">\n");
     h.push_str(&p.strip_svg);
     h.push_str("\n</div>\n");
@@ -509,6 +526,7 @@ tr.brake td { background: #ccc; }
 tr.shift td { font-style: italic; }
 .tol { font-size: 8pt; display: block; white-space: normal; }
 ul.recovery { margin: 0; padding-left: 4mm; font-size: 9pt; }
+.robust { font-size: 9pt; } .robust p { margin: 0.5mm 0; } ul.watch { margin: 0; padding-left: 4mm; }
 .note { font-size: 7.5pt; color: #222; margin-top: 0.5mm; }
 tr { break-inside: avoid; }
 </style>

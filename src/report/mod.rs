@@ -9,3 +9,4 @@ pub mod actions;
 pub mod card;
 pub mod format;
 pub mod race;
+pub mod robust;

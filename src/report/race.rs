@@ -68,8 +68,8 @@ pub fn target_table(track: &Track, runs: &[LapRun], step_m: f64) -> Vec<TargetRo
     rows
 }
 
-/// Per-attack figures of a race.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+/// Per-attack figures of a race (written into `summary.json`, and read back from it by the card).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RaceFigures {
     /// Sum of the attack times, s.
     pub race_time_s: f64,
