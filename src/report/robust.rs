@@ -141,25 +141,6 @@ pub fn watch(drivers: &[String], runs: &[LapRun], track: &Track) -> Vec<String> 
     out
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn parameters_read_as_the_way_they_fail_the_plan() {
-        assert_eq!(
-            in_words("breaker_ultimate_trip_multiple", "low"),
-            "weak breakers (a low trip multiple)"
-        );
-        assert_eq!(in_words("mass_kg", "high"), "a high mass kg");
-        assert!(matches!(
-            gauge("breaker_fast_time_constant_s"),
-            Gauge::Breaker
-        ));
-        assert!(matches!(gauge("cell_capacity_scale"), Gauge::Soc));
-    }
-}
-
 /// The robust block of a page: the plan's odds with their interval, the other plan's, and
 /// what to watch.
 pub fn robust_html(r: &RobustNote) -> String {
@@ -197,4 +178,23 @@ pub fn robust_html(r: &RobustNote) -> String {
     }
     h.push_str("</div>\n");
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_read_as_the_way_they_fail_the_plan() {
+        assert_eq!(
+            in_words("breaker_ultimate_trip_multiple", "low"),
+            "weak breakers (a low trip multiple)"
+        );
+        assert_eq!(in_words("mass_kg", "high"), "a high mass kg");
+        assert!(matches!(
+            gauge("breaker_fast_time_constant_s"),
+            Gauge::Breaker
+        ));
+        assert!(matches!(gauge("cell_capacity_scale"), Gauge::Soc));
+    }
 }
