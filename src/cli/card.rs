@@ -80,17 +80,10 @@ fn scenario_of(dir: &Path, given: Option<&Path>) -> anyhow::Result<Scenario> {
         }
     };
     let copy = dir.join("scenario.toml");
-    let text = match std::fs::read_to_string(&copy) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(InputError::file(
-                &copy,
-                "missing: a result folder keeps a copy of its scenario",
-            )
-            .into());
-        }
-        Err(e) => return Err(InputError::file(&copy, e.to_string()).into()),
-    };
+    let text = read_input(
+        &copy,
+        "missing: a result folder keeps a copy of its scenario",
+    )?;
     if let Err(e) = text.parse::<toml::Table>() {
         return Err(InputError::file(&copy, format!("damaged, not TOML: {e}")).into());
     }
@@ -249,17 +242,10 @@ struct FolderSummary {
 /// Reads the folder's `summary.json`: missing, unreadable or damaged is bad input (exit 2).
 fn read_summary(dir: &Path) -> anyhow::Result<FolderSummary> {
     let path = dir.join("summary.json");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(InputError::file(
-                &path,
-                "missing: not a folder of `evlap optimise` or `evlap race`",
-            )
-            .into());
-        }
-        Err(e) => return Err(InputError::file(&path, e.to_string()).into()),
-    };
+    let text = read_input(
+        &path,
+        "missing: not a folder of `evlap optimise` or `evlap race`",
+    )?;
     serde_json::from_str(&text).map_err(|e| InputError::file(&path, format!("damaged: {e}")).into())
 }
 
@@ -292,4 +278,16 @@ fn robust_input(r: &RobustSummary, strategy: &Path) -> RobustInput {
         cars: r.out_of_sample_cars,
         finish_prob: r.finish_prob,
     }
+}
+
+/// A file of the folder as text: missing (`missing` says why it should be there) or unreadable
+/// is bad input naming it.
+fn read_input(path: &Path, missing: &str) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            InputError::file(path, missing)
+        } else {
+            InputError::file(path, e.to_string())
+        }
+    })
 }
