@@ -503,21 +503,28 @@ fn a_robust_folder_puts_the_odds_and_what_to_watch_on_the_card() {
             .iter()
             .map(|w| w.as_str().unwrap())
             .collect();
-        assert_eq!(
-            watch.len(),
-            drivers.len().min(2),
+        // At most two lines (two drivers on one gauge share one), each driver's figures on one.
+        let top = &drivers[..drivers.len().min(2)];
+        assert!(
+            watch.is_empty() == top.is_empty() && watch.len() <= top.len(),
             "{watch:?} from {drivers:?}"
         );
-        for (w, d) in watch.iter().zip(&drivers) {
-            assert!(w.starts_with("watch the "), "{w}");
+        for d in top {
             let detail = d.split_once(": ").unwrap().1;
-            assert!(w.contains(detail), "{w} carries {d}");
-            let breaker = d.starts_with("breaker_") || d.starts_with("ambient_temperature_c");
-            assert_eq!(
-                w.starts_with("watch the breaker heat in attack "),
-                breaker,
-                "{w}"
-            );
+            assert!(watch.iter().any(|w| w.contains(detail)), "{d} in {watch:?}");
+        }
+        let breaker = top
+            .iter()
+            .any(|d| d.starts_with("breaker_") || d.starts_with("ambient_temperature_c"));
+        assert_eq!(
+            watch
+                .iter()
+                .any(|w| w.starts_with("watch the breaker heat in attack ")),
+            breaker,
+            "{watch:?}"
+        );
+        for w in &watch {
+            assert!(w.starts_with("watch the "), "{w}");
             assert!(html.contains(&format!("<li>{w}</li>")), "{w} on the page");
         }
     }

@@ -83,9 +83,10 @@ fn gauge(parameter: &str) -> Gauge {
 
 /// The things to watch: for each of the strongest drivers, the gauge its failures show on and
 /// where the plan's simulated race brings that gauge closest to its limit (the breaker's
-/// highest heat: attack and place; the SOC: the lowest end of an attack), then why.
+/// highest heat: attack and place; the SOC: the lowest end of an attack), then why (two
+/// drivers on one gauge share its line).
 pub fn watch(drivers: &[String], runs: &[LapRun], track: &Track) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
+    let mut lines: Vec<(String, Vec<String>)> = Vec::new();
     for d in drivers.iter().take(WATCH_SHOWN) {
         // "parameter low: detail"
         let (head, detail) = d.split_once(": ").unwrap_or((d.as_str(), ""));
@@ -133,12 +134,16 @@ pub fn watch(drivers: &[String], runs: &[LapRun], track: &Track) -> Vec<String> 
         } else {
             format!(" ({detail})")
         };
-        let line = format!("{what}; the plan fails on {why}{detail}");
-        if !out.contains(&line) {
-            out.push(line);
+        // Two drivers on one gauge are one line.
+        match lines.iter_mut().find(|(w, _)| *w == what) {
+            Some((_, reasons)) => reasons.push(format!("{why}{detail}")),
+            None => lines.push((what, vec![format!("{why}{detail}")])),
         }
     }
-    out
+    lines
+        .into_iter()
+        .map(|(what, reasons)| format!("{what}; the plan fails on {}", reasons.join(" and on ")))
+        .collect()
 }
 
 /// The robust block of a page: the plan's odds with their interval, the other plan's, and
