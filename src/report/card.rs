@@ -83,7 +83,7 @@ pub struct RecoveryRule {
     /// SOC below the plan there.
     pub soc_deficit: f64,
     /// SOC there.
-    pub start_soc: f64,
+    pub soc_start: f64,
     /// The changes in this attack against its plan, longest first.
     pub changes: Vec<Change>,
     /// The changes in words.
@@ -268,7 +268,7 @@ pub fn build_card(
                 page.recovery.push(RecoveryRule {
                     after_attack: k,
                     soc_deficit: c.soc_deficit,
-                    start_soc: c.soc_start,
+                    soc_start: c.soc_start,
                     words: ch.iter().map(|x| x.words(corners, lap)).collect(),
                     changes: ch,
                     rule_cost_s: c.rest_time_s - m.planned_rest_time_s,
@@ -456,7 +456,7 @@ Race <b>{:+.1} s</b> against the plan{}; holding the plan {}.</li>\n",
                 r.after_attack,
                 r.soc_deficit,
                 r.after_attack,
-                r.start_soc,
+                r.soc_start,
                 r.soc_deficit,
                 what,
                 r.rule_cost_s,
