@@ -1,12 +1,10 @@
 //! `evlap assess`: Monte Carlo of a plan on the car's uncertainty.
 
-use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use evlap::io::results::{create_dir, default_out_dir};
+use evlap::io::results::{CsvText, create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::load_strategy;
 use evlap::io::{InputError, Scenario};
 use evlap::opt::assess::{Assessment, SampleRow, assess, failure_mode};
@@ -157,14 +155,11 @@ fn write_samples(
         .map(|r| r.race.outcome.attacks.len())
         .max()
         .unwrap_or(0);
-    let mut w = std::io::BufWriter::new(
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-    );
     let mut head = vec!["sample".to_string()];
     head.extend(names.iter().cloned());
     head.extend(["outcome", "counts", "race_time_s", "max_breaker_heat"].map(String::from));
     head.extend((1..=attacks).map(|a| format!("attack{a}_time_s")));
-    writeln!(w, "{}", head.join(","))?;
+    let mut csv = CsvText::new(&head)?;
     for r in rows {
         let mut f = vec![r.index.to_string()];
         f.extend(r.values.iter().map(|v| v.to_string()));
@@ -177,9 +172,9 @@ fn write_samples(
                 r.race.outcome.attacks.get(k).map(|s| s.lap_time_s),
             ));
         }
-        writeln!(w, "{}", f.join(","))?;
+        csv.row(&f)?;
     }
-    w.flush()?;
+    write_atomic(path, csv.finish()?.as_bytes())?;
     Ok(())
 }
 

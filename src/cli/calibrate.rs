@@ -343,20 +343,21 @@ fn uncertainty_entries(
 }
 
 /// The scenario's cell table with its resistance scaled, as CSV.
-fn scaled_cell_csv(sc: &Scenario, factor: f64, sources: &str) -> String {
+fn scaled_cell_csv(sc: &Scenario, factor: f64, sources: &str) -> Result<String, csv::Error> {
     let b = &sc.car.battery;
-    let mut s = format!(
-        "# {}'s cell table with r_int_ohm multiplied by {factor} (evlap calibrate, from {sources})\nsoc,ocv_v,r_int_ohm\n",
+    let preamble = format!(
+        "# {}'s cell table with r_int_ohm multiplied by {factor} (evlap calibrate, from {sources})\n",
         sc.file.name
     );
+    let mut s = results::CsvText::with_preamble(&preamble, ["soc", "ocv_v", "r_int_ohm"])?;
     for (i, soc) in b.cell_ocv_v.axis().points().iter().enumerate() {
-        s.push_str(&format!(
-            "{soc},{},{}\n",
-            b.cell_ocv_v.values()[i],
-            b.cell_resistance_ohm.values()[i] * factor
-        ));
+        s.row([
+            soc.to_string(),
+            b.cell_ocv_v.values()[i].to_string(),
+            (b.cell_resistance_ohm.values()[i] * factor).to_string(),
+        ])?;
     }
-    s
+    s.finish()
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -397,7 +398,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .join("cell_calibrated.csv");
         results::write_atomic(
             &path,
-            scaled_cell_csv(&sc, cal.values.cell_resistance_factor, &sources).as_bytes(),
+            scaled_cell_csv(&sc, cal.values.cell_resistance_factor, &sources)?.as_bytes(),
         )?;
         cell_csv = Some(path);
     }
