@@ -174,8 +174,9 @@ impl CsvText {
             .0
             .into_inner()
             .map_err(|e| csv::Error::from(e.into_error()))?;
-        // Every field came in as UTF-8 and the writer adds only ASCII.
-        Ok(String::from_utf8_lossy(&bytes).into_owned())
+        // Fields made from text are UTF-8 and the writer adds only ASCII: no copy then.
+        Ok(String::from_utf8(bytes)
+            .unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned()))
     }
 }
 
