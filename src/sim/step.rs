@@ -22,6 +22,9 @@ use crate::model::shift::{ShiftInput, ShiftPolicy};
 use crate::model::track::{Track, TrackPoint};
 use crate::model::vehicle::{self, RoadLoad, RoadLoadCoefficients, VehicleParams};
 
+/// Below this, A, a lagged demand whose driver has released it is zero (robust lanes only).
+const LAG_RELEASED_A: f64 = 1e-3;
+
 /// How a lap ended (or that it has not yet).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
@@ -430,6 +433,11 @@ pub fn step<L: LapStrategy>(
         .demand_a(&mut st.pid, target, v, k.inv_dt, dt, st.held_back);
     if let Some(p) = lane.plant.as_ref().filter(|p| p.lag_gain < 1.0) {
         st.lagged_demand_a += (demand - st.lagged_demand_a) * p.lag_gain;
+        // A released lag decays geometrically and never reaches zero by itself: below a
+        // milliampere it is zero, so that a coasting lane takes the controller's no-demand path.
+        if demand <= 0.0 && st.lagged_demand_a.abs() < LAG_RELEASED_A {
+            st.lagged_demand_a = 0.0;
+        }
         demand = st.lagged_demand_a;
     }
     r.demand_a = demand;
