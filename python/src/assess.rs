@@ -5,10 +5,10 @@ use std::path::PathBuf;
 
 use evlap::io::InputError;
 use evlap::opt::assess::{
-    Assessment, OUT_OF_SAMPLE_INDEX, Robust, SampleRow, assess as assess_plan, failure_mode,
-    robust_seeds, sample_cars,
+    Assessment, Robust, SampleRow, assess as assess_plan, failure_mode, sample_cars,
 };
-use evlap::opt::search::{SearchSettings, search_with};
+use evlap::opt::robust;
+use evlap::opt::search::SearchSettings;
 use evlap::opt::strategy::RaceStrategy;
 use evlap::sim::race::RaceRules;
 use numpy::PyArray1;
@@ -157,20 +157,6 @@ pub fn assess<'py>(
     Ok((text, d))
 }
 
-/// A plan's out-of-sample figures (summary.json's `robust.deterministic` / `robust.robust`).
-fn figures(a: &Assessment, nominal_time_s: f64) -> serde_json::Value {
-    serde_json::json!({
-        "p_count": a.p_count,
-        "p_count_ci": a.p_count_ci,
-        "p50_s": a.time_quantiles_s.p50,
-        "p95_s": a.time_quantiles_s.p95,
-        "nominal_time_s": nominal_time_s,
-        "failure_modes": a.failure_modes,
-        "drivers": a.drivers.iter().filter(|d| d.spread > 0.0).take(3)
-            .map(|d| format!("{} {}", d.parameter, d.fails_when)).collect::<Vec<_>>(),
-    })
-}
-
 /// The robust search of `evlap optimise --robust`, from the deterministic optimum `x` (a
 /// decision vector of the same space): every candidate races the same `samples` cars of stream
 /// `seed`, its cost the `finish_prob` quantile of their race costs; seeded with the optimum and
@@ -223,24 +209,23 @@ pub fn robust_search(
     };
     let det = space.decode(&x);
     let run = || -> Result<serde_json::Value, String> {
-        let mut problem = race_problem(sc, rules, space, &calls.progress);
-        problem.robust = Some(robust);
-        problem.set_phase("robust");
-        let seeds = robust_seeds(&problem.space, &det);
-        let result = search_with(&problem, &seeds, &settings, calls.evaluator())
-            .map_err(|e| e.to_string())?;
-        let best = result
-            .log
+        let problem = race_problem(sc, rules, space, &calls.progress);
+        let found = robust::robust_search(
+            problem,
+            robust,
+            &u,
+            &det,
+            &settings,
+            calls.evaluator(),
+            seed,
+            out_of_sample,
+        )
+        .map_err(|e| e.to_string())?;
+        let log = &found.result.log;
+        let best = log
             .best
-            .clone()
+            .as_ref()
             .ok_or("the robust search evaluated nothing")?;
-        let plan = problem.space.decode(&best.x);
-        let oos = |s: &RaceStrategy| {
-            race_cars(sc, &rules, &u, s, seed, OUT_OF_SAMPLE_INDEX, out_of_sample)
-                .map(|(a, _)| a)
-                .map_err(|e| e.to_string())
-        };
-        let nominal = |s: &RaceStrategy| crate::sim::run_race(sc, s, &rules).1.total_time_s;
         let note = format!(
             "evlap (Python) optimise --robust --finish-prob {finish_prob} --samples {samples} \
              --seed {seed} on {}",
@@ -250,15 +235,15 @@ pub fn robust_search(
             "x": best.x,
             "cost_s": best.cost,
             "feasible": best.feasible,
-            "evaluations": result.log.evaluations,
-            "steps": result.log.steps,
-            "convergence": result.log.convergence,
-            "strategy_toml": evlap::io::strategy_file::strategy_toml(&plan, &note),
+            "evaluations": log.evaluations,
+            "steps": log.steps,
+            "convergence": log.convergence,
+            "strategy_toml": evlap::io::strategy_file::strategy_toml(&found.plan, &note),
             "finish_prob": finish_prob,
             "samples": samples,
             "out_of_sample_cars": out_of_sample,
-            "deterministic": figures(&oos(&det)?, nominal(&det)),
-            "robust": figures(&oos(&plan)?, nominal(&plan)),
+            "deterministic": found.deterministic,
+            "robust": found.robust,
         }))
     };
     let result = py.detach(run);

@@ -3,17 +3,17 @@
 
 use std::path::Path;
 
-use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use evlap::io::results::write_atomic;
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario};
 pub use evlap::opt::assess::OUT_OF_SAMPLE_CARS;
-use evlap::opt::assess::{
-    Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess, robust_seeds, sample_cars,
-};
-use evlap::opt::search::{SearchSettings, search};
+use evlap::opt::assess::{Robust, sample_cars};
+use evlap::opt::evaluator::InProcess;
+pub use evlap::opt::robust::PlanFigures;
+use evlap::opt::robust::robust_search;
+use evlap::opt::search::SearchSettings;
 use evlap::opt::strategy::{RaceStrategy, StrategySpace};
 use evlap::sim::race::RaceRules;
 
@@ -28,25 +28,6 @@ pub struct RobustSettings {
     pub samples: usize,
     /// Candidates of the robust search.
     pub evals: u64,
-}
-
-/// One plan's out-of-sample figures.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PlanFigures {
-    /// P(count).
-    pub p_count: f64,
-    /// Its Wilson 95 % interval.
-    pub p_count_ci: [f64; 2],
-    /// Median race time of the races that count, s.
-    pub p50_s: f64,
-    /// 95 % race time of the races that count, s.
-    pub p95_s: f64,
-    /// Race time on the nominal car, s (and whether it counts there).
-    pub nominal_time_s: f64,
-    /// Failure modes.
-    pub failure_modes: std::collections::BTreeMap<String, usize>,
-    /// The three strongest failure drivers.
-    pub drivers: Vec<String>,
 }
 
 /// `summary.json`'s `robust` table.
@@ -72,38 +53,6 @@ pub struct RobustSummary {
     pub robust: PlanFigures,
 }
 
-fn figures(a: &Assessment, nominal_time_s: f64) -> PlanFigures {
-    PlanFigures {
-        p_count: a.p_count,
-        p_count_ci: a.p_count_ci,
-        p50_s: a.time_quantiles_s.p50,
-        p95_s: a.time_quantiles_s.p95,
-        nominal_time_s,
-        failure_modes: a.failure_modes.clone(),
-        drivers: watch(a, 3),
-    }
-}
-
-/// The `n` strongest failure drivers as short phrases ("breaker_ultimate_trip_multiple low:
-/// 62 % → 3 % of races fail across its deciles").
-pub fn watch(a: &Assessment, n: usize) -> Vec<String> {
-    a.drivers
-        .iter()
-        .filter(|d| d.spread > 0.0)
-        .take(n)
-        .map(|d| {
-            let (first, last) = (d.decile_failure_rate[0], d.decile_failure_rate[9]);
-            format!(
-                "{} {}: {:.0} % of races fail in its lowest decile, {:.0} % in its highest",
-                d.parameter,
-                d.fails_when,
-                100.0 * first,
-                100.0 * last
-            )
-        })
-        .collect()
-}
-
 /// Searches the robust plan from the deterministic optimum `det`, assesses both out of sample,
 /// writes robust_strategy.toml into `out`, and returns the summary's `robust` table.
 #[allow(clippy::too_many_arguments)]
@@ -126,32 +75,32 @@ pub fn run(
     })?;
     let (_, cars) = sample_cars(&u, &sc.car, rules, seed, 0, r.samples);
     let bar = Bar::new(Some(r.evals), None, None);
-    let mut problem = common::race_problem(sc, *rules, space, &bar);
-    problem.robust = Some(Robust {
+    let problem = common::race_problem(sc, *rules, space, &bar);
+    let robust = Robust {
         cars,
         finish_prob: r.finish_prob,
-    });
-    problem.set_phase("robust");
-    let seeds = robust_seeds(&problem.space, det);
+    };
     let settings = SearchSettings {
         population,
         checkpoint_dir: Some(out.join("checkpoint_robust")),
         ..SearchSettings::evaluations(seed, r.evals)
     };
-    let t0 = std::time::Instant::now();
-    let result = search(&problem, &seeds, &settings)?;
+    let found = robust_search(
+        problem,
+        robust,
+        &u,
+        det,
+        &settings,
+        &InProcess,
+        seed,
+        OUT_OF_SAMPLE_CARS,
+    )?;
     bar.finish();
-    let elapsed = result.log.elapsed_before_s + t0.elapsed().as_secs_f64();
-    let best = result
-        .log
-        .best
-        .clone()
-        .context("the robust search evaluated nothing")?;
-    let robust = problem.space.decode(&best.x);
+    let log = &found.result.log;
     write_atomic(
         &out.join("robust_strategy.toml"),
         strategy_toml(
-            &robust,
+            &found.plan,
             &format!(
                 "evlap optimise --robust --finish-prob {} --samples {} --seed {seed} on {}",
                 r.finish_prob, r.samples, sc.file.name
@@ -159,47 +108,16 @@ pub fn run(
         )
         .as_bytes(),
     )?;
-    // Both plans on the same fresh cars, which the search never saw.
-    let kernel = sc.kernel();
-    let oos = |s: &RaceStrategy| {
-        assess(
-            &sc.car,
-            &sc.track,
-            &kernel,
-            rules,
-            &u,
-            s,
-            seed,
-            OUT_OF_SAMPLE_INDEX,
-            OUT_OF_SAMPLE_CARS,
-            1000,
-            &|_| {},
-        )
-    };
-    let nominal = |s: &RaceStrategy| {
-        evlap::sim::race::run_race(
-            &sc.car,
-            &sc.track,
-            &kernel,
-            &sc.car.params,
-            &s.attack_strategies(),
-            rules,
-        )
-        .1
-        .total_time_s
-    };
-    let (det_a, _) = oos(det)?;
-    let (rob_a, _) = oos(&robust)?;
     Ok(RobustSummary {
-        p_count: rob_a.p_count,
-        watch: watch(&rob_a, 2),
+        p_count: found.robust.p_count,
+        watch: found.watch.clone(),
         finish_prob: r.finish_prob,
         samples: r.samples,
         out_of_sample_cars: OUT_OF_SAMPLE_CARS,
-        evaluations: result.log.evaluations,
-        steps_per_s: result.log.steps as f64 / elapsed.max(1e-9),
-        deterministic: figures(&det_a, nominal(det)),
-        robust: figures(&rob_a, nominal(&robust)),
+        evaluations: log.evaluations,
+        steps_per_s: log.steps as f64 / found.search_s.max(1e-9),
+        deterministic: found.deterministic,
+        robust: found.robust,
     })
 }
 

@@ -12,6 +12,7 @@
 //! - [`evaluator`]: the seam where a search hands a population to be raced (in process, or
 //!   elsewhere).
 //! - [`search`]: threshold grid, particle swarm, CMA-ES and Nelder–Mead, with checkpoints.
+//! - [`robust`]: the robust search from the deterministic optimum, both plans out of sample.
 //! - [`sample`]: random strategy batches for benchmarks and tests.
 
 pub mod assess;
@@ -24,6 +25,7 @@ pub mod evaluator;
 pub mod objective;
 pub mod pipeline;
 pub mod recovery;
+pub mod robust;
 pub mod sample;
 pub mod search;
 pub mod sensitivity;
