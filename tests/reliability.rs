@@ -252,6 +252,14 @@ fn resume_adds_a_robust_search_and_refuses_other_settings() {
     let (code, _, err) = resume(&out, &["--robust", "--samples", "3"]);
     one_line_bad_input(code, &err, &["run.json", "other settings", "--samples 2"]);
 
+    // The search's own options cannot be given with --resume: the run's apply, so a changed
+    // one would be silently ignored.
+    for extra in [["--seed", "7"], ["--evals", "100"], ["--time", "1m"]] {
+        let (code, _, err) = resume(&out, &extra);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains(extra[0]) && err.contains("--resume"), "{err}");
+    }
+
     // A run.json changed by hand no longer matches the checkpoints.
     let changed = std::fs::read_to_string(out.join("run.json"))
         .unwrap()

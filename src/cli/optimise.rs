@@ -59,51 +59,53 @@ impl Objective {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML); not needed with --resume.
-    #[arg(required_unless_present = "resume")]
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
     scenario: Option<PathBuf>,
     /// What to minimise.
-    #[arg(long, value_enum, default_value_t = Objective::Race)]
+    #[arg(long, value_enum, default_value_t = Objective::Race, conflicts_with = "resume")]
     objective: Objective,
     /// Wall-clock budget of the whole run, e.g. 90s, 10m, 8h: the lower bound's solves first
     /// (see --bound-solves), then the search in the time they leave.
-    #[arg(long, value_parser = common::parse_duration)]
+    #[arg(long, value_parser = common::parse_duration, conflicts_with = "resume")]
     time: Option<std::time::Duration>,
     /// Evaluation budget (candidate races).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     evals: Option<u64>,
     /// Stop once the best race is within this relative gap of the lower bound (e.g. 0.02).
-    #[arg(long, allow_negative_numbers = true, value_parser = common::f64_in(0.0, false, 10.0))]
+    #[arg(long, allow_negative_numbers = true, value_parser = common::f64_in(0.0, false, 10.0), conflicts_with = "resume")]
     gap: Option<f64>,
     /// Seed of every random choice: the same seed gives the same result.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
     seed: u64,
     /// Particles in the swarm.
-    #[arg(long, default_value_t = 48, value_parser = common::whole_in::<4, 100_000>)]
+    #[arg(long, default_value_t = 48, value_parser = common::whole_in::<4, 100_000>, conflicts_with = "resume")]
     population: usize,
     /// Target-speed knots along the lap (default: 48 for the race, 24 for a lap).
-    #[arg(long, value_parser = common::whole_in::<2, 10_000>)]
+    #[arg(long, value_parser = common::whole_in::<2, 10_000>, conflicts_with = "resume")]
     target_knots: Option<usize>,
     /// Current-cap knots along the lap (0: no cap profile, the controller's limit; default: 24
     /// for the race, 12 for a lap).
-    #[arg(long, value_parser = common::whole_in::<0, 10_000>)]
+    #[arg(long, value_parser = common::whole_in::<0, 10_000>, conflicts_with = "resume")]
     cap_knots: Option<usize>,
     /// Shift thresholds to search: a pair per gear (default; on kv40's race with 24 target and 12
     /// cap knots 1441.2 s against 1455.8 s for one pair), one up/down pair for all gears
     /// (searched on a grid first), or a pair per gear plus, on each of the three steepest 250 m
     /// climbs, its own pair and highest gear (kv40's race at the default budget, seeds 1/2/3:
     /// 1439.2/1438.9/1439.0 s against 1439.6/1440.6/1439.4 s per gear).
-    #[arg(long, value_enum, default_value_t = Shifts::PerGear)]
+    #[arg(long, value_enum, default_value_t = Shifts::PerGear, conflicts_with = "resume")]
     shifts: Shifts,
     /// Solves that tighten the lower bound with the charge fast races must draw, on a 20 m grid
     /// (below 10: the plain bound; from 108 on, a third as many on a 10 m grid, each about three
     /// times the work and tighter). Default: 12, or with --time one per 5 s of it (at most 400;
     /// under 50 s, the plain bound).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     bound_solves: Option<usize>,
     /// Output folder (default: a new folder under results/).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
-    /// Continue the run in this folder from its last checkpoint (its own settings apply).
+    /// Continue the run in this folder from its last checkpoint with its own settings (run.json):
+    /// the scenario and the search's options cannot be given with it; --robust (with its
+    /// options) adds a robust search to a finished run.
     #[arg(long)]
     resume: Option<PathBuf>,
     // Pictures (issue 6): trace and convergence plots, --no-plots / --png.
