@@ -54,6 +54,10 @@ pub struct Args {
     /// `evlap::opt::bound::tighten`.
     #[arg(long, default_value_t = 0)]
     tighten_solves: usize,
+    /// Skip the battery-aware bound (`evlap::opt::dp::bound`); the reported bound is then the
+    /// convex one alone.
+    #[arg(long)]
+    no_battery_bound: bool,
     /// Print the result as JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -73,6 +77,10 @@ struct BoundReport<'a> {
     partition: Option<&'a evlap::opt::bound::partition::PartitionBound>,
     #[serde(skip_serializing_if = "Option::is_none")]
     tightened: Option<&'a evlap::opt::bound::tighten::TightenedBound>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    battery: Option<&'a evlap::opt::dp::bound::BatteryBound>,
+    /// The best of the bounds computed, s.
+    reported_bound_s: Option<f64>,
 }
 
 fn bad(flag: &str, msg: String) -> anyhow::Error {
@@ -140,6 +148,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None
     };
 
+    let battery = if a.no_battery_bound {
+        None
+    } else {
+        use evlap::opt::dp::bound::{BatteryBoundSettings, battery_bound};
+        Some(battery_bound(
+            &sc.car,
+            &sc.track,
+            &s,
+            &BatteryBoundSettings::default(),
+        )?)
+    };
+    let reported_bound_s = [
+        r.solution.as_ref().map(|x| x.total_time_s),
+        partition.as_ref().map(|p| p.time_s),
+        tightened.as_ref().map(|t| t.time_s),
+        battery.as_ref().map(|b| b.time_s),
+    ]
+    .into_iter()
+    .flatten()
+    .reduce(f64::max);
     let rep = BoundReport {
         scenario: &sc.file.name,
         settings: &s,
@@ -147,6 +175,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         result: &r,
         partition: partition.as_ref(),
         tightened: tightened.as_ref(),
+        battery: battery.as_ref(),
+        reported_bound_s,
     };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
@@ -171,6 +201,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 evlap::report::format::mmss(t.time_s),
                 t.solves,
                 t.wall_s
+            );
+        }
+        if let Some(b) = &battery {
+            println!(
+                "  battery-aware bound: {:.1} s ({}), {} ceilings in {:.1} s (SOC held at the start's: {:.1} s; final SOC at most {:.3})",
+                b.time_s,
+                evlap::report::format::mmss(b.time_s),
+                b.solves,
+                b.wall_s,
+                b.soc_held_s,
+                b.final_soc_max
+            );
+        }
+        if let Some(t) = reported_bound_s {
+            println!(
+                "  reported bound (the best of these): {t:.1} s ({})",
+                evlap::report::format::mmss(t)
             );
         }
     }

@@ -164,7 +164,8 @@ impl Grid {
         let nodes_m: Vec<f64> = (0..=n).map(|i| i as f64 * h).collect();
         let road = Road::new(track, rc);
         let sub = (h / 0.5).ceil().max(1.0) as usize;
-        let (beta, stuck_at_m) = ceiling(&road, rc, settings, h / sub as f64, n * sub);
+        let force = |_: f64, v: f64| rc.max_tractive_force_at_n(v);
+        let (beta, stuck_at_m) = ceiling(&road, rc, settings, h / sub as f64, n * sub, &force);
         let speed_max_mps = beta.iter().copied().fold(0.0, f64::max).sqrt();
         let dt = settings.sim_dt_s;
         let lag_m = dt * speed_max_mps;
@@ -231,14 +232,31 @@ impl Grid {
     }
 }
 
+/// The ceiling `β = V²` of a lap of `track` on `k_max + 1` fine points spaced `delta` m, and the
+/// first point where the car is stuck, with the tractive-force limit `force(x, v)` (N; at least
+/// the force any step starting at or after position `x` at speed `v` can have, non-increasing in
+/// `v` and never above `rc.max_tractive_force_n`). The battery-aware bound
+/// ([`crate::opt::dp::bound`]) passes one that knows the SOC by position.
+pub(crate) fn ceiling_with(
+    track: &Track,
+    rc: &RelaxedCar,
+    settings: &BoundSettings,
+    delta: f64,
+    k_max: usize,
+    force: &dyn Fn(f64, f64) -> f64,
+) -> (Vec<f64>, Option<f64>) {
+    ceiling(&Road::new(track, rc), rc, settings, delta, k_max, force)
+}
+
 /// The ceiling `β = V²` on `k_max + 1` fine points spaced `delta` m, and the first point where
-/// the car is stuck. See the module docs.
+/// the car is stuck, with the tractive-force limit `force(x, v)`. See the module docs.
 fn ceiling(
     road: &Road,
     rc: &RelaxedCar,
     settings: &BoundSettings,
     delta: f64,
     k_max: usize,
+    force: &dyn Fn(f64, f64) -> f64,
 ) -> (Vec<f64>, Option<f64>) {
     let dt = settings.sim_dt_s;
     let m_eff = rc.effective_mass_kg;
@@ -252,7 +270,7 @@ fn ceiling(
     let accel = |lo: f64, hi: f64, v: f64| {
         let (f_min, _) = road.force_range(lo, hi);
         let push = (-f_min).max(0.0) + aero_push;
-        let a1 = (rc.max_tractive_force_at_n((v - a_up * dt).max(0.0)) + push) / m_eff;
+        let a1 = (force(lo, (v - a_up * dt).max(0.0)) + push) / m_eff;
         let vn = (v - a1 * dt).max(0.0);
         let brake = if use_env {
             let (env_max, _) = road.envelope_range(lo, hi);
@@ -264,7 +282,7 @@ fn ceiling(
         } else {
             0.0
         };
-        (rc.max_tractive_force_at_n(vn) - rc.aero_n(vn) - f_min - brake) / m_eff
+        (force(lo, vn) - rc.aero_n(vn) - f_min - brake) / m_eff
     };
     let v0 = match settings.start {
         BoundStart::Standing => 0.0,

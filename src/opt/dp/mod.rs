@@ -15,6 +15,7 @@
 //!   pass that reads the solution off.
 //! - [`export`]: the solution as a strategy the race simulator drives (the upper bound).
 
+pub mod bound;
 pub mod export;
 pub mod grid;
 pub mod solve;
