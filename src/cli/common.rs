@@ -145,6 +145,28 @@ pub fn tightened_bound(
     Ok(r)
 }
 
+/// The battery-aware bound (`evlap::opt::dp::bound`) for `rules`, valid for every strategy of
+/// `space`, s (`None` if the car cannot finish). Given the bound `known_s` already found, it
+/// stops after one trial if it cannot beat it (then it is below `known_s`).
+pub fn battery_bound(
+    sc: &Scenario,
+    rules: &evlap::sim::race::RaceRules,
+    space: &StrategySpace,
+    known_s: Option<f64>,
+) -> anyhow::Result<Option<f64>> {
+    use evlap::opt::dp::bound::{BatteryBoundSettings, battery_bound};
+    let settings = race_bound_settings(sc, rules, space);
+    let bs = BatteryBoundSettings {
+        known_bound_s: known_s.unwrap_or(0.0),
+        ..BatteryBoundSettings::default()
+    };
+    match battery_bound(&sc.car, &sc.track, &settings, &bs) {
+        Ok(b) => Ok(Some(b.time_s)),
+        Err(evlap::opt::bound::BoundError::Car(_)) => Ok(None),
+        Err(e) => Err(e.into()),
+    }
+}
+
 /// The bound's settings for `rules`, valid for every strategy of `space`.
 pub fn race_bound_settings(
     sc: &Scenario,

@@ -178,6 +178,8 @@ impl Shifts {
 struct BoundCache {
     plain: evlap::opt::bound::BoundResult,
     tightened: Option<evlap::opt::bound::tighten::TightenedBound>,
+    /// The battery-aware bound (`evlap::opt::dp::bound`), s.
+    battery_s: Option<f64>,
     /// Wall time of the first session up to the end of the bound, s.
     wall_s: f64,
 }
@@ -225,6 +227,8 @@ struct Summary<'a> {
     bound_tightened_s: Option<f64>,
     bound_tightened_grid_m: Option<f64>,
     bound_tightened_solves: usize,
+    /// The battery-aware bound (`evlap::opt::dp::bound`), s.
+    bound_battery_s: Option<f64>,
     evaluations: u64,
     simulated_steps: u64,
     seed: u64,
@@ -420,6 +424,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let BoundCache {
         plain: bound,
         tightened,
+        battery_s,
         ..
     } = match cached {
         Some(c) => c,
@@ -433,9 +438,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             } else {
                 None
             };
+            let known = [plain.time_s(), tightened.as_ref().map(|p| p.time_s)]
+                .into_iter()
+                .flatten()
+                .reduce(f64::max);
+            let battery_s = common::battery_bound(&sc, &rules, &space, known)?;
             let c = BoundCache {
                 plain,
                 tightened,
+                battery_s,
                 wall_s: t0.elapsed().as_secs_f64(),
             };
             create_dir(&out.join("checkpoint"))?;
@@ -444,10 +455,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     };
     let plain_s = bound.time_s();
-    let bound_s = match (plain_s, &tightened) {
-        (Some(b), Some(p)) => Some(b.max(p.time_s)),
-        (b, _) => b,
-    };
+    // The reported bound is the best of the convex bounds and the battery-aware one.
+    let bound_s = [plain_s, tightened.as_ref().map(|p| p.time_s), battery_s]
+        .into_iter()
+        .flatten()
+        .reduce(f64::max);
     // A time budget is the whole run's, the bound's solves included: this session's time so far
     // (`t0`), and the first session's bound when it was read back.
     let search_budget_s = settings
@@ -551,6 +563,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         gap: bound_s.map(|b| gap(outcome.total_time_s, b)),
         bound_plain_s: plain_s,
         bound_tightened_s: tightened.as_ref().map(|p| p.time_s),
+        bound_battery_s: battery_s,
         bound_tightened_grid_m: tightened.as_ref().map(|p| p.grid_step_m),
         bound_tightened_solves: tightened.as_ref().map_or(0, |p| p.solves),
         evaluations: log.evaluations,

@@ -54,6 +54,10 @@ pub struct BatteryBoundSettings {
     pub speed_step_mps: f64,
     /// SOC step of the force table.
     pub soc_step: f64,
+    /// A bound already known, s (0: none). If the battery-aware bound cannot reach it (one trial
+    /// decides: `B(T) − T` falls with `T`), the bisection stops there and reports its uncapped
+    /// bound, flagged [`BatteryBound::below_known`].
+    pub known_bound_s: f64,
 }
 
 impl Default for BatteryBoundSettings {
@@ -65,6 +69,7 @@ impl Default for BatteryBoundSettings {
             rounds: 2,
             speed_step_mps: 0.05,
             soc_step: 0.0025,
+            known_bound_s: 0.0,
         }
     }
 }
@@ -88,6 +93,9 @@ pub struct BatteryBound {
     pub final_soc_max: f64,
     /// The ceiling at the grid's nodes at the crossing, per attack, m/s.
     pub node_speed_mps: Vec<Vec<f64>>,
+    /// True when the bound could not reach [`BatteryBoundSettings::known_bound_s`] (it is then
+    /// the uncapped bound, below its best).
+    pub below_known: bool,
     /// Ceiling solves.
     pub solves: usize,
     /// Wall time, s.
@@ -111,7 +119,11 @@ impl ForceTable {
         let ns = (rc.initial_soc / dsoc).ceil() as usize + 1;
         let exact = |pack: &PackState, v: f64| {
             let cap = car.controller.cap_for_voltage_a(pack, cap_a);
-            let demand = car.controller.motor_current_rating_a;
+            // The driver's demand never exceeds its largest current.
+            let demand = car
+                .controller
+                .motor_current_rating_a
+                .min(car.driver.max_current_a);
             (0..car.gears.rpm_per_mps.len())
                 .map(|g| {
                     let rpm = v * car.gears.rpm_per_mps[g];
@@ -311,6 +323,10 @@ impl Setup<'_> {
                 let w = (road + drag_j.max(0.0) - self.start_ke_j * (a + 1) as f64).max(0.0);
                 let e = b * w + if vint > 0.0 { r * w * w / vint } else { 0.0 };
                 running = running.max(e / v_hat);
+                // A counted race ends above the reserve SOC: one that must draw more is none.
+                if running > rc.charge_available_c {
+                    return None;
+                }
                 row.push(running);
             }
             out.push(row);
@@ -392,8 +408,14 @@ pub fn battery_bound(
     // Bisection on the cap: `lo` is always a bound, `hi` not shown to be one.
     let (mut lo, mut hi) = (uncapped_s, 1.25 * uncapped_s);
     let mut best = (free, base);
-    for _ in 0..s.trials {
-        let cap = 0.5 * (lo + hi);
+    let mut below_known = false;
+    for trial in 0..s.trials {
+        let known_first = trial == 0 && s.known_bound_s > lo && s.known_bound_s < hi;
+        let cap = if known_first {
+            s.known_bound_s
+        } else {
+            0.5 * (lo + hi)
+        };
         let mut ceil: Vec<Ceiling> = best.1.clone();
         let mut time = 0.0_f64;
         let mut floors = None;
@@ -412,18 +434,16 @@ pub fn battery_bound(
             if let Some(f) = floors {
                 best = (f, ceil);
             }
+        } else if known_first {
+            below_known = true;
+            break;
         } else {
             hi = cap;
         }
     }
     let (floors, ceil) = best;
     let final_soc_max = setup.rc.initial_soc
-        - floors
-            .last()
-            .and_then(|f| f.last())
-            .copied()
-            .unwrap_or(0.0)
-            / setup.rc.capacity_c;
+        - floors.last().and_then(|f| f.last()).copied().unwrap_or(0.0) / setup.rc.capacity_c;
     Ok(BatteryBound {
         time_s: lo,
         attack_times_s: ceil.iter().map(|c| c.time_s).collect(),
@@ -436,6 +456,7 @@ pub fn battery_bound(
             .collect(),
         floors_c: floors,
         final_soc_max,
+        below_known,
         node_speed_mps: ceil
             .iter()
             .map(|c| c.beta.iter().step_by(sub).map(|b| b.sqrt()).collect())
