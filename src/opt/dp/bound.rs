@@ -21,7 +21,9 @@
 //! the convex grid), less the kinetic energy at each attack's start and the kernel's lag on the
 //! drag, the wheel work `W` is bounded below; the battery draws at least
 //! `P_b ≥ b F v + (r/η_c) F²` (R3/R4 of the convex bound) and `∫ F² dt ≥ W² / ∫ v ds` by
-//! Cauchy–Schwarz; and `I = P_b / V_b ≥ P_b / V̂`. So `Q(s) ≥ (b W + (r/η_c) W² / ∫v ds) / V̂`.
+//! Cauchy–Schwarz. That terminal energy `E` is at most the OCV envelope's integral over the
+//! charge drawn, `Φ̂(Q)` (R5), less the resistive loss `R_min ∫ I² dt ≥ R_min Q² / τ`: so
+//! `Q(s)` is at least the least `Q` with `Φ̂(Q) − R_min Q² / τ ≥ b W + (r/η_c) W² / ∫v ds`.
 //!
 //! **The time cap.** Every race of at most `T` seconds draws the floors, so it is at least
 //! `B(T)` (the ceiling's time with them): `min(T, B(T))` is a bound, and the best is where the
@@ -276,7 +278,10 @@ impl Setup<'_> {
         let drag = rc.wind_speed_mps == 0.0;
         let b = rc.battery_j_per_wheel_j;
         let r = rc.copper_w_per_n2 / rc.controller_efficiency;
-        let v_hat = rc.ocv_hat_v(rc.initial_soc);
+        let r_min = rc
+            .battery_between(rc.soc_reserve, rc.initial_soc)
+            .resistance_ohm;
+        let v_min = rc.ocv_hat_v(rc.soc_reserve);
         let dt = self.settings.sim_dt_s;
         let attacks = ceil.len();
         let mut out = Vec::with_capacity(attacks);
@@ -322,7 +327,7 @@ impl Setup<'_> {
                 };
                 let w = (road + drag_j.max(0.0) - self.start_ke_j * (a + 1) as f64).max(0.0);
                 let e = b * w + if vint > 0.0 { r * w * w / vint } else { 0.0 };
-                running = running.max(e / v_hat);
+                running = running.max(self.charge_for(e, tau, r_min, v_min));
                 // A counted race ends above the reserve SOC: one that must draw more is none.
                 if running > rc.charge_available_c {
                     return None;
@@ -332,6 +337,41 @@ impl Setup<'_> {
             out.push(row);
         }
         Some(out)
+    }
+
+    /// The least charge (C) that delivers terminal energy `e_j` within `tau_s` seconds: the OCV
+    /// envelope's integral `Φ̂(q)` less the least resistive loss `R_min q² / τ` (Cauchy–Schwarz:
+    /// `∫ I² dt ≥ q² / t`) must reach it. That difference is concave in `q` and rises up to
+    /// `q = τ V_min / 2R_min`, where the bisection stops.
+    fn charge_for(&self, e_j: f64, tau_s: f64, r_min: f64, v_min: f64) -> f64 {
+        if e_j <= 0.0 {
+            return 0.0;
+        }
+        let rc = &self.rc;
+        let g = |q: f64| rc.ocv_integral_j(q) - r_min * q * q / tau_s;
+        let mut hi = rc.charge_available_c;
+        if r_min > 0.0 {
+            hi = hi.min(tau_s * v_min / (2.0 * r_min));
+        }
+        if g(hi) < e_j {
+            // Past `hi` no smaller charge can do: the floor is at least `hi` (the available
+            // charge itself if `hi` is it, and the race then exhausts the pack).
+            return if hi < rc.charge_available_c {
+                hi
+            } else {
+                f64::INFINITY
+            };
+        }
+        let mut lo = 0.0;
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if g(mid) < e_j {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
     }
 
     /// The ceilings of every attack with the floors `floors`.
