@@ -923,11 +923,12 @@ fn the_optimisers_best_race_is_above_the_bound_it_reports() {
         b > 0.0 && b <= race,
         "bound {b} s above the best race {race} s"
     );
-    // The reported bound is the better of the plain and the tightened one.
+    // The reported bound is the best of the plain, the tightened and the battery-aware one.
     let plain = summary["bound_plain_s"].as_f64().unwrap();
     let tight = summary["bound_tightened_s"].as_f64().unwrap();
+    let battery = summary["bound_battery_s"].as_f64().unwrap_or(0.0);
     assert!(summary["bound_tightened_solves"].as_u64().unwrap() > 1);
-    assert_eq!(b, plain.max(tight));
+    assert_eq!(b, plain.max(tight).max(battery));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -306,7 +306,10 @@ fn a_short_time_budget_gets_the_plain_bound_and_still_a_strategy() {
     let s = summary(&out);
     assert_eq!(s["bound_tightened_solves"], 0, "{s}");
     assert!(s["bound_tightened_s"].is_null(), "{s}");
-    assert_eq!(s["bound_s"], s["bound_plain_s"]);
+    // The reported bound is the better of the plain and the battery-aware one.
+    let plain = s["bound_plain_s"].as_f64().unwrap();
+    let battery = s["bound_battery_s"].as_f64().unwrap_or(0.0);
+    assert_eq!(s["bound_s"].as_f64().unwrap(), plain.max(battery), "{s}");
     assert!(s["feasible"].as_bool().unwrap(), "{s}");
     assert!(s["race_time_s"].as_f64().unwrap() >= s["bound_s"].as_f64().unwrap());
     assert!(out.join("best_strategy.toml").exists());

@@ -447,6 +447,9 @@ pub fn battery_bound(
     let uncapped_s: f64 = base.iter().map(|c| c.time_s).sum();
     // Bisection on the cap: `lo` is always a bound, `hi` not shown to be one.
     let (mut lo, mut hi) = (uncapped_s, 1.25 * uncapped_s);
+    // A trial's rounds start from ceilings valid for every race within its cap: the uncapped
+    // ones, or those of the last trial that failed (its cap, `hi`, is above every later one).
+    let mut start = base.clone();
     let mut best = (free, base);
     let mut below_known = false;
     for trial in 0..s.trials {
@@ -456,7 +459,7 @@ pub fn battery_bound(
         } else {
             0.5 * (lo + hi)
         };
-        let mut ceil: Vec<Ceiling> = best.1.clone();
+        let mut ceil: Vec<Ceiling> = start.clone();
         let mut time = 0.0_f64;
         let mut floors = None;
         for _ in 0..s.rounds {
@@ -479,6 +482,7 @@ pub fn battery_bound(
             break;
         } else {
             hi = cap;
+            start = ceil;
         }
     }
     let (floors, ceil) = best;
