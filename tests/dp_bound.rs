@@ -4,7 +4,6 @@
 mod common;
 
 use evlap::model::Car;
-use evlap::model::motor::RPM_TO_RAD_PER_S;
 use evlap::model::profile::Profile;
 use evlap::model::track::Track;
 use evlap::opt::bound::{BoundSettings, BoundStart};
@@ -89,34 +88,11 @@ fn the_battery_bound_is_below_every_simulated_lap() {
     assert!(races[0].1.feasible());
 }
 
-/// The kv40 car with a pack so large that its SOC (and so its voltage) stays at the start's.
-fn stiff_pack_car() -> Car {
-    let mut car = common::shipped("kv40-race.toml").car;
-    car.params.cell_capacity_ah = 1e5;
-    car
-}
-
-/// The best gear's wheel force at full demand under a 5 A cap at speed `v`, SOC 1, N.
-fn full_force_n(car: &Car, v: f64) -> f64 {
-    let pack = car.battery.pack_at(1.0);
-    let cap = car.controller.cap_for_voltage_a(&pack, 5.0);
-    (0..car.gears.rpm_per_mps.len())
-        .map(|g| {
-            let rpm = v * car.gears.rpm_per_mps[g];
-            let demand = car.controller.motor_current_rating_a;
-            let e = car
-                .controller
-                .deliver(&car.motor, &pack, demand, rpm * RPM_TO_RAD_PER_S, cap);
-            car.motor.torque_nm(e.motor_current_a, rpm).max(0.0) * car.gears.force_per_nm[g]
-        })
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn on_the_flat_from_the_steady_speed_the_bound_is_just_below_distance_over_speed() {
     // Closed form: the speed where the best full force under the cap balances the road load,
     // held over 400 m from a flying start at it (the SOC stays 1).
-    let car = stiff_pack_car();
+    let car = common::stiff_pack_car();
     let p = &car.params;
     let load = |v: f64| {
         0.5 * car.env.air_density_kgpm3 * p.drag_area_m2 * v * v
@@ -125,7 +101,7 @@ fn on_the_flat_from_the_steady_speed_the_bound_is_just_below_distance_over_speed
     let (mut lo, mut hi) = (1.0, 29.0);
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if full_force_n(&car, mid) > load(mid) {
+        if common::full_force_n(&car, mid) > load(mid) {
             lo = mid;
         } else {
             hi = mid;

@@ -168,3 +168,30 @@ pub fn l7_shipped() -> evlap::io::l7_scenario::L7Scenario {
     evlap::io::l7_scenario::L7Scenario::load(&root().join("scenarios/l7-wltp1.toml"))
         .expect("shipped L7 scenario loads")
 }
+
+/// The kv40 car with a pack so large that its SOC (and so its voltage) stays at the start's.
+pub fn stiff_pack_car() -> evlap::model::Car {
+    let mut car = shipped("kv40-race.toml").car;
+    car.params.cell_capacity_ah = 1e5;
+    car
+}
+
+/// The best gear's wheel force at full demand under a 5 A cap at speed `v`, SOC 1, N.
+pub fn full_force_n(car: &evlap::model::Car, v: f64) -> f64 {
+    let pack = car.battery.pack_at(1.0);
+    let cap = car.controller.cap_for_voltage_a(&pack, 5.0);
+    (0..car.gears.rpm_per_mps.len())
+        .map(|g| {
+            let rpm = v * car.gears.rpm_per_mps[g];
+            let demand = car.controller.motor_current_rating_a;
+            let e = car.controller.deliver(
+                &car.motor,
+                &pack,
+                demand,
+                rpm * evlap::model::motor::RPM_TO_RAD_PER_S,
+                cap,
+            );
+            car.motor.torque_nm(e.motor_current_a, rpm).max(0.0) * car.gears.force_per_nm[g]
+        })
+        .fold(0.0, f64::max)
+}

@@ -165,7 +165,7 @@ impl Grid {
         let road = Road::new(track, rc);
         let sub = (h / 0.5).ceil().max(1.0) as usize;
         let force = |_: f64, v: f64| rc.max_tractive_force_at_n(v);
-        let (beta, stuck_at_m) = ceiling(&road, rc, settings, h / sub as f64, n * sub, &force);
+        let (beta, stuck_at_m) = ceiling_with(track, rc, settings, h / sub as f64, n * sub, &force);
         let speed_max_mps = beta.iter().copied().fold(0.0, f64::max).sqrt();
         let dt = settings.sim_dt_s;
         let lag_m = dt * speed_max_mps;
@@ -233,10 +233,11 @@ impl Grid {
 }
 
 /// The ceiling `β = V²` of a lap of `track` on `k_max + 1` fine points spaced `delta` m, and the
-/// first point where the car is stuck, with the tractive-force limit `force(x, v)` (N; at least
-/// the force any step starting at or after position `x` at speed `v` can have, non-increasing in
-/// `v` and never above `rc.max_tractive_force_n`). The battery-aware bound
-/// ([`crate::opt::dp::bound`]) passes one that knows the SOC by position.
+/// first point where the car is stuck (see the module docs), with the tractive-force limit
+/// `force(x, v)` (N; at least the force any step starting at or after position `x` at speed `v`
+/// can have, non-increasing in `v` and never above `rc.max_tractive_force_n`). The convex grid
+/// passes the relaxed car's; the battery-aware bound ([`crate::opt::dp::bound`]) one that knows
+/// the SOC by position.
 pub(crate) fn ceiling_with(
     track: &Track,
     rc: &RelaxedCar,
@@ -245,19 +246,7 @@ pub(crate) fn ceiling_with(
     k_max: usize,
     force: &dyn Fn(f64, f64) -> f64,
 ) -> (Vec<f64>, Option<f64>) {
-    ceiling(&Road::new(track, rc), rc, settings, delta, k_max, force)
-}
-
-/// The ceiling `β = V²` on `k_max + 1` fine points spaced `delta` m, and the first point where
-/// the car is stuck, with the tractive-force limit `force(x, v)`. See the module docs.
-fn ceiling(
-    road: &Road,
-    rc: &RelaxedCar,
-    settings: &BoundSettings,
-    delta: f64,
-    k_max: usize,
-    force: &dyn Fn(f64, f64) -> f64,
-) -> (Vec<f64>, Option<f64>) {
+    let road = Road::new(track, rc);
     let dt = settings.sim_dt_s;
     let m_eff = rc.effective_mass_kg;
     let (push_min, _) = road.force_range(0.0, road.track.length_m);
