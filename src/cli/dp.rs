@@ -7,7 +7,7 @@ use evlap::io::results::{CsvText, create_dir, write_json};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario};
 use evlap::opt::dp::export::{ExportSettings, to_strategy};
-use evlap::opt::dp::{DpSettings, solve_lap};
+use evlap::opt::dp::{DpSettings, ShiftRules, solve_lap, solve_lap_with_rules};
 use evlap::sim::race::run_race;
 
 /// Solve one standing attack by dynamic programming on the scenario's own physics, and race the
@@ -40,6 +40,19 @@ pub struct Args {
     /// Largest number of SOC iterations.
     #[arg(long, default_value_t = 6)]
     iterations: usize,
+    /// Obey the scenario's shift rules: the gear and the time since the last shift become part
+    /// of the state; a shift pauses the drive for the scenario's shift.duration_s, shifts are at
+    /// least shift.min_interval_s apart, and move one gear at a time. Without it any gear at any
+    /// time, no pause (free shifts).
+    #[arg(long)]
+    shift_rules: bool,
+    /// Most gears one shift may move, with --shift-rules (default: the scenario's; 1 is one
+    /// gear at a time).
+    #[arg(long)]
+    max_jump_gears: Option<usize>,
+    /// Grid step of the time since the last shift, s (with --shift-rules).
+    #[arg(long, default_value_t = 0.1)]
+    tau_step_s: f64,
     /// Keep the scenario's shift thresholds in the raced strategy instead of the DP's gears.
     #[arg(long)]
     scenario_shifts: bool,
@@ -63,6 +76,8 @@ struct Summary {
     speed_step_mps: f64,
     levels: usize,
     cap_a: f64,
+    shift_rules: bool,
+    shifts: Option<usize>,
     grid_points: usize,
     controls: usize,
     dp_time_s: f64,
@@ -104,8 +119,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.levels == 0 {
         return Err(bad("--levels", "must be ≥ 1".into()));
     }
+    if !(a.tau_step_s > 0.0 && a.tau_step_s <= 1.0) {
+        return Err(bad(
+            "--tau-step-s",
+            format!("must be in (0, 1], got {}", a.tau_step_s),
+        ));
+    }
     let t0 = Instant::now();
-    let sol = solve_lap(&sc.car, &sc.track, &s)?;
+    let (sol, shifts) = if a.shift_rules {
+        let mut r = ShiftRules::from_timing(&sc.car.shift_timing);
+        r.tau_step_s = a.tau_step_s;
+        if let Some(j) = a.max_jump_gears {
+            if j == 0 {
+                return Err(bad("--max-jump-gears", "must be ≥ 1".into()));
+            }
+            r.max_step_gears = j;
+        }
+        let rs = solve_lap_with_rules(&sc.car, &sc.track, &s, &r)?;
+        (rs.solution, Some(rs.shifts))
+    } else {
+        (solve_lap(&sc.car, &sc.track, &s)?, None)
+    };
     let solve_s = t0.elapsed().as_secs_f64();
 
     let export = ExportSettings {
@@ -132,6 +166,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "  grid {} m × {} m/s ({} speeds, {} controls), cap {} A",
         a.grid_m, a.speed_step_mps, sol.grid_points, sol.controls, s.cap_a
     );
+    let rule_note = if a.shift_rules {
+        "the scenario's shift rules"
+    } else {
+        "free shifts"
+    };
+    println!("  shifting        {rule_note}");
     let its: Vec<String> = sol
         .iteration_times_s
         .iter()
@@ -142,6 +182,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         sol.time_s,
         its.join(", ")
     );
+    if let Some(sh) = &shifts {
+        let seq: Vec<String> = sh
+            .iter()
+            .map(|x| format!("{}→{}@{:.0}", x.from + 1, x.to + 1, x.distance_m))
+            .collect();
+        println!(
+            "  shift rules     {} shifts: {}",
+            sh.len(),
+            seq.join(" ")
+        );
+    }
     println!(
         "  charge          {:.4} A·h, {:.2} W·h, final SOC {:.4}",
         sol.charge_c / 3600.0,
@@ -201,6 +252,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 speed_step_mps: a.speed_step_mps,
                 levels: a.levels,
                 cap_a: s.cap_a,
+                shift_rules: a.shift_rules,
+                shifts: shifts.as_ref().map(Vec::len),
                 grid_points: sol.grid_points,
                 controls: sol.controls,
                 dp_time_s: sol.time_s,

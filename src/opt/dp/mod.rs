@@ -13,12 +13,16 @@
 //! - [`grid`]: the stages and the speed grid with its interpolation.
 //! - [`solve`]: the transition, the backward pass (rayon across the speed grid) and the forward
 //!   pass that reads the solution off.
+//! - [`rules`]: the same with the scenario's shift rules (the gear and the time since the last
+//!   shift in the state; a shift pauses the drive; gear jumps where allowed).
 //! - [`export`]: the solution as a strategy the race simulator drives (the upper bound).
 
 pub mod export;
 pub mod grid;
+pub mod rules;
 pub mod solve;
 
+pub use rules::{DpShift, RulesSolution, ShiftRules, solve_lap_with_rules};
 pub use solve::{DpSolution, DpStage, solve_lap};
 
 /// What the dynamic programme solves.

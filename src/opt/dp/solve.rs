@@ -81,41 +81,104 @@ pub struct DpSolution {
 
 /// What one transition gives.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Step {
-    v1: f64,
-    dt: f64,
-    i_b: f64,
-    v_b: f64,
+pub(crate) struct Step {
+    /// Speed at the end, m/s.
+    pub(crate) v1: f64,
+    /// Time taken, s.
+    pub(crate) dt: f64,
+    /// Battery current, A.
+    pub(crate) i_b: f64,
+    /// Terminal voltage, V.
+    pub(crate) v_b: f64,
 }
 
 /// A control: coasting, or demand `demand_a` in gear `gear`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Control {
-    gear: Option<usize>,
-    demand_a: f64,
+pub(crate) struct Control {
+    /// Gear, 0-based (`None`: coasting).
+    pub(crate) gear: Option<usize>,
+    /// Motor-current demand, A.
+    pub(crate) demand_a: f64,
 }
 
-struct Problem<'a> {
-    car: &'a Car,
-    track: &'a Track,
-    lane: Lane,
-    nodes: Vec<f64>,
-    roads: Vec<TrackPoint>,
-    grid: SpeedGrid,
-    controls: Vec<Control>,
-    cap_a: f64,
+pub(crate) struct Problem<'a> {
+    pub(super) car: &'a Car,
+    pub(super) track: &'a Track,
+    pub(super) lane: Lane,
+    pub(super) nodes: Vec<f64>,
+    pub(super) roads: Vec<TrackPoint>,
+    pub(super) grid: SpeedGrid,
+    /// Coasting first, then `levels` demands per gear, gear by gear.
+    pub(super) controls: Vec<Control>,
+    pub(super) cap_a: f64,
     /// The simulator's step, s (the automatic brake is integrated with it).
-    dt_s: f64,
+    pub(super) dt_s: f64,
 }
 
-impl Problem<'_> {
+impl<'a> Problem<'a> {
+    /// The problem of `s` on `track`, its settings checked.
+    pub(crate) fn new(car: &'a Car, track: &'a Track, s: &DpSettings) -> Result<Self, DpError> {
+        if !(s.stage_m > 0.0 && s.stage_m <= 50.0) {
+            return Err(DpError::Settings(format!(
+                "stage length must be in (0, 50] m, got {}",
+                s.stage_m
+            )));
+        }
+        if !(s.speed_step_mps > 0.0 && s.speed_step_mps <= 2.0) {
+            return Err(DpError::Settings(format!(
+                "speed step must be in (0, 2] m/s, got {}",
+                s.speed_step_mps
+            )));
+        }
+        if s.levels == 0
+            || s.cap_a.is_nan()
+            || s.cap_a < 0.0
+            || !(s.soc_start > 0.0 && s.soc_start <= 1.0)
+        {
+            return Err(DpError::Settings(
+                "needs levels ≥ 1, a cap ≥ 0 A and a start SOC in (0, 1]".into(),
+            ));
+        }
+        let nodes = stage_nodes_m(track.length_m, s.stage_m);
+        let roads: Vec<TrackPoint> = nodes.iter().map(|&x| track.at(x)).collect();
+        // The grid reaches 3 m/s above the highest envelope (the car may overshoot it while the
+        // automatic brake acts), or the settings' top speed where there is none.
+        let top = roads
+            .iter()
+            .map(|r| (r.speed_limit_mps + 3.0).min(s.max_speed_mps))
+            .fold(s.start_speed_mps, f64::max);
+        let grid = SpeedGrid::new(s.speed_step_mps, top);
+        let rating = car.controller.motor_current_rating_a;
+        let mut controls = vec![Control {
+            gear: None,
+            demand_a: 0.0,
+        }];
+        for g in 0..car.gears.rpm_per_mps.len() {
+            for l in 1..=s.levels {
+                controls.push(Control {
+                    gear: Some(g),
+                    demand_a: rating * l as f64 / s.levels as f64,
+                });
+            }
+        }
+        Ok(Problem {
+            car,
+            track,
+            lane: Lane::new(car, &car.params),
+            nodes,
+            roads,
+            grid,
+            controls,
+            cap_a: s.cap_a,
+            dt_s: s.dt_s,
+        })
+    }
+
     /// The transition from `v0` over stage `k` with pack state `pack`.
     #[inline]
-    fn step(&self, k: usize, pack: &PackState, v0: f64, c: Control) -> Option<Step> {
-        let car = self.car;
-        let road = &self.roads[k];
+    pub(crate) fn step(&self, k: usize, pack: &PackState, v0: f64, c: Control) -> Option<Step> {
         let h = self.nodes[k + 1] - self.nodes[k];
-        if v0 > road.speed_limit_mps {
+        if v0 > self.roads[k].speed_limit_mps {
             // Above the envelope the PID demands nothing and the automatic brake acts.
             return if c.gear.is_none() {
                 self.brake(k, v0, pack)
@@ -123,6 +186,21 @@ impl Problem<'_> {
                 None
             };
         }
+        self.step_on(&self.roads[k], h, pack, v0, c)
+    }
+
+    /// The transition from `v0` at or below the envelope over `h` metres of road `road`, the
+    /// forces held (the kernel's sequence).
+    #[inline]
+    pub(super) fn step_on(
+        &self,
+        road: &TrackPoint,
+        h: f64,
+        pack: &PackState,
+        v0: f64,
+        c: Control,
+    ) -> Option<Step> {
+        let car = self.car;
         let (tractive, i_b, v_b) = match c.gear {
             None => (0.0, 0.0, pack.ocv_v),
             Some(g) => {
@@ -168,9 +246,33 @@ impl Problem<'_> {
     /// Coasting with the automatic brake over stage `k` from `v0`, integrated in the simulator's
     /// steps as the step kernel does: the brake force `m · min((v − ē) / τ, a_max)` while the
     /// speed is above the envelope ē, the forces held over each step.
-    fn brake(&self, k: usize, v0: f64, pack: &PackState) -> Option<Step> {
+    pub(crate) fn brake(&self, k: usize, v0: f64, pack: &PackState) -> Option<Step> {
+        let (v, t) = self.coast(self.nodes[k], self.nodes[k + 1], v0, f64::INFINITY)?;
+        Some(Step {
+            v1: v,
+            dt: t,
+            i_b: 0.0,
+            v_b: pack.ocv_v,
+        })
+    }
+
+    /// Coasting without drive from `start` at `v0`, the automatic brake acting above the
+    /// envelope, in the simulator's steps, until `end` or until `time_s` has passed (the last
+    /// step shortened to meet either): the speed and the time at the stop, or `None` if the car
+    /// stops. Its distance is `end` unless the time ran out first (then see [`Self::coast_for`]).
+    pub(super) fn coast(&self, start: f64, end: f64, v0: f64, time_s: f64) -> Option<(f64, f64)> {
+        self.coast_for(start, end, v0, time_s).map(|(_, v, t)| (v, t))
+    }
+
+    /// As [`Self::coast`], also returning the distance reached.
+    pub(super) fn coast_for(
+        &self,
+        start: f64,
+        end: f64,
+        v0: f64,
+        time_s: f64,
+    ) -> Option<(f64, f64, f64)> {
         let car = self.car;
-        let (start, end) = (self.nodes[k], self.nodes[k + 1]);
         let (mut x, mut v, mut t) = (start, v0, 0.0);
         let inv_tau = 1.0 / car.brakes.response_time_s;
         while x < end {
@@ -183,7 +285,8 @@ impl Problem<'_> {
             };
             let load = self.lane.road.at(v, road.sin_grade, road.cos_grade);
             let a = vehicle::acceleration_mps2(self.lane.inv_m_eff_kg, v, 0.0, brake, &load);
-            let (dx, v1, _) = vehicle::integrate(v, a, self.dt_s);
+            let h = self.dt_s.min(time_s - t);
+            let (dx, v1, _) = vehicle::integrate(v, a, h);
             if v1 <= 0.0 {
                 return None;
             }
@@ -193,17 +296,15 @@ impl Problem<'_> {
                 v += a * h;
                 x = end;
             } else {
-                t += self.dt_s;
+                t += h;
                 x += dx;
                 v = v1;
+                if t >= time_s {
+                    break;
+                }
             }
         }
-        (v > 0.0).then_some(Step {
-            v1: v,
-            dt: t,
-            i_b: 0.0,
-            v_b: pack.ocv_v,
-        })
+        (v > 0.0).then_some((x, v, t))
     }
 
     /// The best control from `v0` at stage `k` against the cost-to-go `next` (at node k + 1):
@@ -299,60 +400,7 @@ impl Problem<'_> {
 /// the SOC of the previous solution until the lap time moves by less than 1 ms (or
 /// `max_iterations`).
 pub fn solve_lap(car: &Car, track: &Track, s: &DpSettings) -> Result<DpSolution, DpError> {
-    if !(s.stage_m > 0.0 && s.stage_m <= 50.0) {
-        return Err(DpError::Settings(format!(
-            "stage length must be in (0, 50] m, got {}",
-            s.stage_m
-        )));
-    }
-    if !(s.speed_step_mps > 0.0 && s.speed_step_mps <= 2.0) {
-        return Err(DpError::Settings(format!(
-            "speed step must be in (0, 2] m/s, got {}",
-            s.speed_step_mps
-        )));
-    }
-    if s.levels == 0
-        || s.cap_a.is_nan()
-        || s.cap_a < 0.0
-        || !(s.soc_start > 0.0 && s.soc_start <= 1.0)
-    {
-        return Err(DpError::Settings(
-            "needs levels ≥ 1, a cap ≥ 0 A and a start SOC in (0, 1]".into(),
-        ));
-    }
-    let nodes = stage_nodes_m(track.length_m, s.stage_m);
-    let roads: Vec<TrackPoint> = nodes.iter().map(|&x| track.at(x)).collect();
-    // The grid reaches 3 m/s above the highest envelope (the car may overshoot it while the
-    // automatic brake acts), or the settings' top speed where there is none.
-    let top = roads
-        .iter()
-        .map(|r| (r.speed_limit_mps + 3.0).min(s.max_speed_mps))
-        .fold(s.start_speed_mps, f64::max);
-    let grid = SpeedGrid::new(s.speed_step_mps, top);
-    let rating = car.controller.motor_current_rating_a;
-    let mut controls = vec![Control {
-        gear: None,
-        demand_a: 0.0,
-    }];
-    for g in 0..car.gears.rpm_per_mps.len() {
-        for l in 1..=s.levels {
-            controls.push(Control {
-                gear: Some(g),
-                demand_a: rating * l as f64 / s.levels as f64,
-            });
-        }
-    }
-    let p = Problem {
-        car,
-        track,
-        lane: Lane::new(car, &car.params),
-        nodes,
-        roads,
-        grid,
-        controls,
-        cap_a: s.cap_a,
-        dt_s: s.dt_s,
-    };
+    let p = Problem::new(car, track, s)?;
     let n = p.nodes.len() - 1;
     let mut soc = vec![s.soc_start; n];
     let mut times = Vec::new();
