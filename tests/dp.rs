@@ -155,3 +155,95 @@ fn dp_rejects_bad_flags_with_exit_code_2() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--grid-m"), "{err}");
 }
+
+// ---- The DP with the scenario's shift rules ----
+
+use evlap::opt::dp::{ShiftRules, solve_lap_with_rules};
+
+/// A 600 m loop from a standing start: flat, a 4 % climb of 200 m, and down again.
+fn hill_track() -> Track {
+    Track::closed_loop(vec![0.0, 150.0, 350.0], vec![0.0, 0.0, 8.0], 600.0).unwrap()
+}
+
+fn rules(car: &Car) -> ShiftRules {
+    ShiftRules::from_timing(&car.shift_timing)
+}
+
+#[test]
+fn rules_dp_on_the_flat_from_its_steady_speed_takes_distance_over_speed() {
+    // The best gear at the steady speed is chosen at the start; no shift is needed.
+    let car = stiff_pack_car();
+    let v = steady_speed_mps(&car, 0.0);
+    let track = Track::flat(400.0);
+    let sol = solve_lap_with_rules(&car, &track, &settings(&car, v), &rules(&car)).unwrap();
+    let want = 400.0 / v;
+    eprintln!(
+        "rules, flat: DP {:.4} s, closed form {want:.4} s",
+        sol.solution.time_s
+    );
+    assert!((sol.solution.time_s - want).abs() / want < 1e-3);
+    assert!(sol.shifts.is_empty(), "{:?}", sol.shifts);
+}
+
+#[test]
+fn rules_dp_is_never_faster_than_the_free_dp_and_jumps_help() {
+    let car = common::shipped("kv40-race.toml").car;
+    let track = hill_track();
+    let mut s = settings(&car, 0.0);
+    s.stage_m = 2.5;
+    s.speed_step_mps = 0.2;
+    s.levels = 10;
+    s.max_iterations = 3;
+    let free = solve_lap(&car, &track, &s).unwrap();
+    let one = solve_lap_with_rules(&car, &track, &s, &rules(&car)).unwrap();
+    let mut r = rules(&car);
+    r.max_step_gears = 7;
+    let jumps = solve_lap_with_rules(&car, &track, &s, &r).unwrap();
+    // No pause and no interval: the rules cost nothing (but the piece after a shift's node).
+    r.pause_s = 0.0;
+    r.min_interval_s = 0.0;
+    let none = solve_lap_with_rules(&car, &track, &s, &r).unwrap();
+    eprintln!(
+        "hill: free {:.3} s, rules {:.3} s ({} shifts), jumps {:.3} s ({} shifts), no pause {:.3} s",
+        free.time_s,
+        one.solution.time_s,
+        one.shifts.len(),
+        jumps.solution.time_s,
+        jumps.shifts.len(),
+        none.solution.time_s
+    );
+    assert!(free.time_s <= jumps.solution.time_s);
+    assert!(jumps.solution.time_s <= one.solution.time_s + 1e-3);
+    assert!(
+        (none.solution.time_s - free.time_s).abs()
+            < 0.05 * (one.solution.time_s - free.time_s).max(0.2)
+    );
+    // One gear at a time, at least a second apart, and no jump beyond the rule.
+    for w in one.shifts.windows(2) {
+        assert!(w[1].time_s - w[0].time_s >= car.shift_timing.min_interval_s - 1e-9);
+    }
+    assert!(one.shifts.iter().all(|x| x.from.abs_diff(x.to) == 1));
+    assert!(jumps.shifts.iter().any(|x| x.from.abs_diff(x.to) > 1));
+}
+
+#[test]
+fn refining_the_rules_dp_grid_moves_it_toward_a_limit() {
+    let car = common::shipped("kv40-race.toml").car;
+    let track = hill_track();
+    let t: Vec<f64> = [4.0, 2.0, 1.0]
+        .iter()
+        .map(|&h| {
+            let mut s = settings(&car, 0.0);
+            s.stage_m = h;
+            s.speed_step_mps = 0.2;
+            s.levels = 10;
+            s.max_iterations = 2;
+            solve_lap_with_rules(&car, &track, &s, &rules(&car))
+                .unwrap()
+                .solution
+                .time_s
+        })
+        .collect();
+    eprintln!("hill, rules, stages 4/2/1 m: {t:?}");
+    assert!((t[2] - t[1]).abs() < (t[1] - t[0]).abs());
+}

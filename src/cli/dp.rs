@@ -187,11 +187,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .iter()
             .map(|x| format!("{}→{}@{:.0}", x.from + 1, x.to + 1, x.distance_m))
             .collect();
-        println!(
-            "  shift rules     {} shifts: {}",
-            sh.len(),
-            seq.join(" ")
-        );
+        println!("  shift rules     {} shifts: {}", sh.len(), seq.join(" "));
     }
     println!(
         "  charge          {:.4} A·h, {:.2} W·h, final SOC {:.4}",

@@ -24,8 +24,8 @@ use rayon::prelude::*;
 use super::solve::{Control, DpSolution, DpStage, Problem, Step};
 use super::{DpError, DpSettings};
 use crate::model::battery::PackState;
-use crate::model::{Car, ShiftTiming};
 use crate::model::track::{Track, TrackPoint};
+use crate::model::{Car, ShiftTiming};
 
 /// The shift rules the programme obeys.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -340,6 +340,7 @@ impl Rules<'_, '_> {
         for g in 0..self.gears {
             let best = &mut scratch.best[..per_g];
             best.fill(f64::INFINITY);
+            let mut before: Option<Step> = None;
             for c in self.in_gear(g) {
                 let st = if c == 0 {
                     coast
@@ -347,6 +348,12 @@ impl Rules<'_, '_> {
                     p.step(k, pack, v, p.controls[c])
                 };
                 let Some(st) = st else { continue };
+                // A level whose step equals the level below's is limited by the controller, and
+                // so is every level above it: they all give this step (`Controller::deliver`).
+                if c > 1 + g * self.levels && before == Some(st) {
+                    break;
+                }
+                before = (c > 0).then_some(st);
                 // The next node's values at v₁ for every τ, then interpolated in τ.
                 let x = (st.v1 / grid.step_mps).max(0.0);
                 let j1 = (x.floor() as usize).min(grid.len - 2);
@@ -455,18 +462,6 @@ impl Rules<'_, '_> {
                 }
             }
             let braked = v > p.roads[k].speed_limit_mps;
-            if std::env::var("DPDBG").is_ok() && (p.nodes[k] - 3400.0).abs() < 30.0 {
-                let stay = best.map(|b| (b.0, p.controls[b.1].demand_a, b.2.i_b, b.2.v1));
-                let mut alts = Vec::new();
-                if let Some(ps) = self.pause(k, v) {
-                    for to in 0..self.gears {
-                        alts.push((to, self.shift(&ps, &pack, to, all, 0).map(|m| (m.cost, m.v1, m.tau1, m.node))));
-                    }
-                }
-                eprintln!("x {} v {v:.3} g {g} tau {tau:.3} stay {stay:?}", p.nodes[k]);
-                for a in alts { eprintln!("   {a:?}"); }
-                for gg in 0..self.gears { eprintln!("   J(k+1,g={gg},free)={:.4} J(k, g={gg}, free)={:.4}", self.value(next, gg, v, f64::INFINITY), self.value(row(k), gg, v, f64::INFINITY)); }
-            }
             if let Some((to, m)) = shift {
                 if !m.cost.is_finite() {
                     return Err(DpError::Infeasible);

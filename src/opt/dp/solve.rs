@@ -261,7 +261,8 @@ impl<'a> Problem<'a> {
     /// step shortened to meet either): the speed and the time at the stop, or `None` if the car
     /// stops. Its distance is `end` unless the time ran out first (then see [`Self::coast_for`]).
     pub(super) fn coast(&self, start: f64, end: f64, v0: f64, time_s: f64) -> Option<(f64, f64)> {
-        self.coast_for(start, end, v0, time_s).map(|(_, v, t)| (v, t))
+        self.coast_for(start, end, v0, time_s)
+            .map(|(_, v, t)| (v, t))
     }
 
     /// As [`Self::coast`], also returning the distance reached.
@@ -318,8 +319,20 @@ impl<'a> Problem<'a> {
         next: &[f64],
     ) -> Option<(f64, Control, Step)> {
         let mut best: Option<(f64, Control, Step)> = None;
+        // A level whose step equals the level below's in the same gear is limited by the
+        // controller, and so is every level above it (`Controller::deliver`): skip the gear's rest.
+        let mut before: Option<(Option<usize>, Step)> = None;
+        let mut saturated: Option<usize> = None;
         for &c in &self.controls {
+            if c.gear.is_some() && c.gear == saturated {
+                continue;
+            }
             if let Some(s) = self.step(k, pack, v0, c) {
+                if c.gear.is_some() && before == Some((c.gear, s)) {
+                    saturated = c.gear;
+                    continue;
+                }
+                before = Some((c.gear, s));
                 let cost = s.dt + self.grid.interpolate(next, s.v1);
                 if cost < best.map_or(f64::INFINITY, |b| b.0) {
                     best = Some((cost, c, s));
