@@ -155,6 +155,7 @@ pub const ENE1: &[Range] = &[
     op("shift.down_rpm_per_gear[]", 0.0, 1e5, "rpm"),
     cl("shift.min_interval_s", 0.0, 3600.0, "s"),
     cl("shift.duration_s", 0.0, 60.0, "s"),
+    cl("shift.max_gears_per_shift", 1.0, 32.0, "gears"),
     cl("shift.sections[].start_m", 0.0, 1e6, "m"),
     cl("shift.sections[].end_m", 0.0, 1e6, "m"),
     op("shift.sections[].up_rpm", 0.0, 1e5, "rpm"),

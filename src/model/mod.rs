@@ -34,6 +34,9 @@ pub struct ShiftTiming {
     pub min_interval_s: f64,
     /// Time without drive during a shift, s (0 = instantaneous).
     pub duration_s: f64,
+    /// Most gears one shift moves, with one pause (1: one gear at a time). A shifter that
+    /// releases several gears in one stroke allows more; see docs/dp.md.
+    pub max_gears_per_shift: usize,
 }
 
 /// The braking the driver does for a cornering limit.

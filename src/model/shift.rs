@@ -76,6 +76,41 @@ pub fn propose_in_section(section: &SectionRule, gears: usize, gear: usize, rpm:
     g.min(section.max_gear)
 }
 
+/// A jump shift (several gears, one pause): the one-gear proposals of `propose` (from a gear and
+/// the motor speed in it) followed on in the direction of `first`, the proposal from `gear` at
+/// `rpm`, each at the motor speed in the gear reached (`rpm_per_mps` per gear), up to
+/// `max_gears` gears from `gear`. So a jump lands where a run of one-gear shifts at this speed
+/// would settle, in one shift. `max_gears` ≤ 1 keeps `first`.
+#[inline]
+pub fn jump_gear(
+    propose: impl Fn(usize, f64) -> usize,
+    rpm_per_mps: &[f64],
+    gear: usize,
+    rpm: f64,
+    first: usize,
+    max_gears: usize,
+) -> usize {
+    if first == gear || max_gears <= 1 {
+        return first;
+    }
+    let speed_mps = rpm / rpm_per_mps[gear];
+    let up = first > gear;
+    let mut g = first;
+    while g.abs_diff(gear) < max_gears {
+        let next = propose(g, speed_mps * rpm_per_mps[g]);
+        if (up && next > g) || (!up && next < g) {
+            g = next;
+        } else {
+            break;
+        }
+    }
+    if up {
+        g.min(gear + max_gears)
+    } else {
+        g.max(gear.saturating_sub(max_gears))
+    }
+}
+
 /// Thresholds and gear limit that apply inside a track section.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SectionRule {
@@ -164,6 +199,29 @@ mod tests {
         assert_eq!(s.propose(&at(2, 1499.0)), 1);
         assert_eq!(s.propose(&at(0, 100.0)), 0);
         assert_eq!(s.propose(&at(7, 9000.0)), 7);
+    }
+
+    #[test]
+    fn a_jump_lands_where_one_gear_shifts_would_settle() {
+        let s = ThresholdShift::global(8, 3000.0, 1500.0);
+        // Ratios growing 20 % a gear: at 5 m/s gear 5 (0-based 4) turns 1000 rpm.
+        let rpm_per_mps: Vec<f64> = (0..8).map(|g| 200.0 * 1.2f64.powi(4 - g)).collect();
+        let propose = |g: usize, rpm: f64| s.propose(&at(g, rpm));
+        let rpm = 5.0 * rpm_per_mps[4];
+        let first = propose(4, rpm);
+        assert_eq!(first, 3);
+        // One gear at a time keeps the first proposal.
+        assert_eq!(jump_gear(propose, &rpm_per_mps, 4, rpm, first, 1), 3);
+        // Down while the motor turns below 1500 rpm: 1000 · 1.2^k ≥ 1500 first at k = 3.
+        let g = jump_gear(propose, &rpm_per_mps, 4, rpm, first, 7);
+        assert_eq!(g, 1);
+        assert!(5.0 * rpm_per_mps[g] >= 1500.0 && 5.0 * rpm_per_mps[g + 1] < 1500.0);
+        // At most two gears.
+        assert_eq!(jump_gear(propose, &rpm_per_mps, 4, rpm, first, 2), 2);
+        // Up from gear 1 at 20 m/s.
+        let rpm = 20.0 * rpm_per_mps[0];
+        let g = jump_gear(propose, &rpm_per_mps, 0, rpm, propose(0, rpm), 8);
+        assert!(20.0 * rpm_per_mps[g] <= 3000.0 && 20.0 * rpm_per_mps[g - 1] > 3000.0);
     }
 
     #[test]

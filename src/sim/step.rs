@@ -18,7 +18,7 @@ use crate::model::motor::RPM_TO_RAD_PER_S;
 use crate::model::num::{max, min};
 use crate::model::plant::PlantLane;
 use crate::model::profile::Profile;
-use crate::model::shift::{ShiftInput, ShiftPolicy};
+use crate::model::shift::{ShiftInput, ShiftPolicy, jump_gear};
 use crate::model::track::{Track, TrackPoint};
 use crate::model::vehicle::{self, RoadLoad, RoadLoadCoefficients, VehicleParams};
 
@@ -437,11 +437,30 @@ pub fn step<L: LapStrategy>(
     // Gear: the policy proposes, the timing rules dispose.
     let mut rpm = v * car.gears.rpm_per_mps[st.gear];
     if st.time_s - st.last_shift_s >= car.shift_timing.min_interval_s {
-        let proposed = strategy.propose_gear(&ShiftInput {
+        let mut proposed = strategy.propose_gear(&ShiftInput {
             gear: st.gear,
             motor_speed_rpm: rpm,
             distance_m: s,
         });
+        let jump = car.shift_timing.max_gears_per_shift;
+        if jump > 1 && proposed != st.gear {
+            // Gear jumps: follow the proposals on in one shift (model::shift::jump_gear).
+            let propose = |gear, motor_speed_rpm| {
+                strategy.propose_gear(&ShiftInput {
+                    gear,
+                    motor_speed_rpm,
+                    distance_m: s,
+                })
+            };
+            proposed = jump_gear(
+                propose,
+                &car.gears.rpm_per_mps,
+                st.gear,
+                rpm,
+                proposed,
+                jump,
+            );
+        }
         if proposed != st.gear {
             st.gear = proposed;
             st.last_shift_s = st.time_s;

@@ -145,6 +145,7 @@ pub fn constant_force_car(torque_nm: f64, params: VehicleParams) -> Car {
         shift_timing: ShiftTiming {
             min_interval_s: 1.0,
             duration_s: 0.0,
+            max_gears_per_shift: 1,
         },
         brakes: Brakes {
             max_decel_mps2: 0.0,

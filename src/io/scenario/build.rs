@@ -311,6 +311,8 @@ pub(super) fn build(
     let shift_timing = ShiftTiming {
         min_interval_s: c.non_negative("shift.min_interval_s", f.shift.min_interval_s)?,
         duration_s: c.non_negative("shift.duration_s", f.shift.duration_s)?,
+        max_gears_per_shift: c.count("shift.max_gears_per_shift", f.shift.max_gears_per_shift)?
+            as usize,
     };
 
     // Simulation.

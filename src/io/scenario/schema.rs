@@ -363,9 +363,16 @@ pub struct ShiftSpec {
     /// Time without drive during a shift, s.
     #[serde(default)]
     pub duration_s: f64,
+    /// Most gears one shift may move (one pause); 1 (the default) is one gear at a time.
+    #[serde(default = "default_max_gears_per_shift")]
+    pub max_gears_per_shift: u32,
     /// Track sections with their own thresholds or a gear limit.
     #[serde(default)]
     pub sections: Vec<SectionSpec>,
+}
+
+fn default_max_gears_per_shift() -> u32 {
+    1
 }
 
 fn default_min_interval() -> f64 {

@@ -41,12 +41,12 @@ pub struct ShiftRules {
 }
 
 impl ShiftRules {
-    /// The scenario's timing, one gear at a time, a 0.1 s grid for the time since a shift.
+    /// The scenario's timing and gear jumps, a 0.1 s grid for the time since a shift.
     pub fn from_timing(t: &ShiftTiming) -> Self {
         Self {
             pause_s: t.duration_s,
             min_interval_s: t.min_interval_s,
-            max_step_gears: 1,
+            max_step_gears: t.max_gears_per_shift.max(1),
             tau_step_s: 0.1,
         }
     }
