@@ -247,3 +247,93 @@ fn refining_the_rules_dp_grid_moves_it_toward_a_limit() {
     eprintln!("hill, rules, stages 4/2/1 m: {t:?}");
     assert!((t[2] - t[1]).abs() < (t[1] - t[0]).abs());
 }
+
+// ---- Gear jumps and the DP's seeds ----
+
+/// Gear changes of a lap's trace: (time, from, to), 1-based.
+fn gear_changes(run: &evlap::sim::LapRun) -> Vec<(f64, u32, u32)> {
+    let t = &run.trace;
+    (1..t.gear.len())
+        .filter(|&i| t.gear[i] != t.gear[i - 1])
+        .map(|i| (t.time_s[i], t.gear[i - 1], t.gear[i]))
+        .collect()
+}
+
+#[test]
+fn a_race_with_gear_jumps_shifts_several_gears_at_once_within_the_timing_rules() {
+    // The scenario's thresholds, and a section that holds the first gear from 1000 m to 1100 m
+    // (as the DP's exported strategies hold their gears): one gear at a time steps down into it.
+    let mut sc = common::shipped("kv40-race.toml");
+    let mut strategy = sc.strategy_at_kmh(60.0);
+    strategy.shift.sections.push(evlap::model::shift::ShiftSection {
+        start_m: 1000.0,
+        end_m: 1100.0,
+        rule: evlap::model::shift::SectionRule {
+            up_rpm: 3000.0,
+            down_rpm: 1500.0,
+            max_gear: 0,
+        },
+    });
+    let start = sc.start;
+    let one = common::run(&sc, &strategy, &start);
+    sc.car.shift_timing.max_gears_per_shift = 8;
+    let jumps = common::run(&sc, &strategy, &start);
+    let (c1, cj) = (gear_changes(&one), gear_changes(&jumps));
+    eprintln!(
+        "kv40 lap at 60 km/h: one gear at a time {:.2} s ({} shifts), jumps {:.2} s ({} shifts)",
+        one.summary.lap_time_s,
+        c1.len(),
+        jumps.summary.lap_time_s,
+        cj.len()
+    );
+    assert!(c1.iter().all(|c| c.1.abs_diff(c.2) == 1));
+    assert!(cj.iter().any(|c| c.1.abs_diff(c.2) > 1), "{cj:?}");
+    assert!(cj.len() < c1.len());
+    for w in cj.windows(2) {
+        assert!(w[1].0 - w[0].0 >= sc.car.shift_timing.min_interval_s - 1e-9);
+    }
+}
+
+#[test]
+fn the_scenario_key_for_gear_jumps_is_range_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = common::shipped_text_absolute("kv40-race.toml").replace(
+        "duration_s = 0.3",
+        "max_gears_per_shift = 0\nduration_s = 0.3",
+    );
+    let p = common::write(dir.path(), "bad.toml", &text);
+    let (code, _, err) = common::evlap(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("shift.max_gears_per_shift"), "{err}");
+}
+
+#[test]
+fn the_dp_seeds_race_in_the_search_space_and_count() {
+    let sc = common::shipped("kv40-race.toml");
+    let track = hill_track();
+    let seeds =
+        evlap::opt::dp::seed::dp_seeds(&sc.car, &track, &sc.strategy.shift, 1, 1.0, 0.05).unwrap();
+    assert_eq!(seeds.len(), evlap::opt::dp::seed::SEED_CAP_FACTORS.len());
+    let rules = sc.lap_rules();
+    let space = evlap::opt::strategy::default_space(
+        &sc.car,
+        track.length_m,
+        1,
+        24,
+        12,
+        evlap::opt::strategy::ShiftSpace::Fixed(sc.strategy.shift.clone()),
+    );
+    for s in &seeds {
+        let decoded = space.decode(&space.encode(s));
+        let (_, o) = run_race(
+            &sc.car,
+            &track,
+            &sc.kernel(),
+            &sc.car.params,
+            &decoded.attack_strategies(),
+            &rules,
+        );
+        eprintln!("seed on the hill: {:.2} s", o.total_time_s);
+        assert!(o.feasible(), "{o:?}");
+    }
+}

@@ -7,7 +7,7 @@ use evlap::io::results::{create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario, run_folder};
 use evlap::opt::baseline::Baseline;
-use evlap::opt::pipeline::{Optimisation, Optimised, Start, optimise};
+use evlap::opt::pipeline::{Optimisation, Optimised, Start, optimise_seeded};
 use evlap::opt::search::SearchSettings;
 use evlap::plot::convergence::{ConvergencePoint, convergence_csv};
 use evlap::report::format::{gap, mmss};
@@ -100,6 +100,11 @@ pub struct Args {
     /// under 50 s, the plain bound).
     #[arg(long)]
     bound_solves: Option<usize>,
+    /// Seed the search also with the dynamic programme's strategy (docs/dp.md): one standing
+    /// attack solved with the scenario's shift rules on a 5 m × 0.2 m/s grid, its target and
+    /// current cap by distance resampled at the search's knots, at 100/90/80 % of its cap.
+    #[arg(long)]
+    seed_dp: bool,
     /// Output folder (default: a new folder under results/).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
@@ -142,6 +147,8 @@ struct RunSettings {
     bound_solves: usize,
     #[serde(default)]
     shifts: Shifts,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    seed_dp: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     robust: Option<super::robust::RobustSettings>,
 }
@@ -332,6 +339,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 target_knots,
                 cap_knots,
                 shifts: a.shifts,
+                seed_dp: a.seed_dp,
                 robust: a.robust.then_some(super::robust::RobustSettings {
                     finish_prob: a.finish_prob,
                     samples: a.samples,
@@ -470,7 +478,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         checkpoint_dir: Some(out.join("checkpoint")),
         ..SearchSettings::evaluations(settings.seed, 0)
     };
-    let found = optimise(
+    let dp_seeds = if settings.seed_dp {
+        let t = std::time::Instant::now();
+        let seeds = evlap::opt::dp::seed::dp_seeds(
+            &sc.car,
+            &sc.track,
+            shift,
+            space.attacks,
+            sc.race.initial_soc,
+            sc.sim.dt_s,
+        )?;
+        eprintln!(
+            "seeded with the dynamic programme's strategy ({:.1} s)",
+            t.elapsed().as_secs_f64()
+        );
+        seeds
+    } else {
+        Vec::new()
+    };
+    let found = optimise_seeded(
         &common::race_problem(&sc, rules, space, &bar),
         shift,
         &search_settings,
@@ -478,6 +504,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             search_anyway: false,
             bound: bound.solution.as_ref(),
         },
+        &dp_seeds,
+        &evlap::opt::evaluator::InProcess,
     )?;
     bar.finish();
     let Optimised {

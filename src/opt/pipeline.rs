@@ -77,6 +77,19 @@ pub fn optimise_with(
     start: Start,
     evaluator: &dyn Evaluator,
 ) -> Result<Optimisation, Error> {
+    optimise_seeded(problem, shift, settings, start, &[], evaluator)
+}
+
+/// [`optimise_with`] with `extra` strategies (e.g. the dynamic programme's, docs/dp.md) among
+/// the search's seeds, each projected into the problem's space.
+pub fn optimise_seeded(
+    problem: &RaceProblem,
+    shift: &ThresholdShift,
+    settings: &SearchSettings,
+    start: Start,
+    extra: &[RaceStrategy],
+    evaluator: &dyn Evaluator,
+) -> Result<Optimisation, Error> {
     problem.set_phase("baseline");
     let baseline = match tune_constant_target(
         problem,
@@ -91,6 +104,7 @@ pub fn optimise_with(
     if let Some(b) = start.bound {
         seeds.extend(bound_seeds(&problem.space, b, shift, &BOUND_SEED_FACTORS));
     }
+    seeds.extend(extra.iter().map(|s| problem.space.encode(s)));
     let result = search_with(problem, &seeds, settings, evaluator)?;
     let best = result
         .log

@@ -20,6 +20,7 @@
 pub mod export;
 pub mod grid;
 pub mod rules;
+pub mod seed;
 pub mod solve;
 
 pub use rules::{DpShift, RulesSolution, ShiftRules, solve_lap_with_rules};
