@@ -358,7 +358,7 @@ fn pareto_front_stays_above_its_bound_and_within_each_budget() {
     assert!(rows[1][1] < rows[0][1], "more energy, a lower bound: {csv}");
 }
 
-/// `evlap compare-gears`: the five strategies, each counted, each at or above the one bound that
+/// `evlap compare-gears`: the six strategies, each counted, each at or above the one bound that
 /// holds any gear strategy, with the gap to it.
 #[test]
 fn compare_gears_rows_stay_above_the_one_bound_for_any_gears() {
@@ -400,6 +400,7 @@ fn compare_gears_rows_stay_above_the_one_bound_for_any_gears() {
             "paper",
             "global",
             "per_gear",
+            "per_gear_jumps",
             "per_section",
             "hold_low_gear"
         ]

@@ -17,7 +17,9 @@ use super::optimise::Objective;
 /// Compare gear strategies, each with its speed and current profiles re-optimised.
 ///
 /// The strategies: the scenario's (paper) thresholds, the best global thresholds, per-gear
-/// thresholds, per-section thresholds, and holding a low gear on the steepest climbs.
+/// thresholds, the same with gear jumps (a shift may move several gears with one pause, as a
+/// multi-release shifter allows: docs/dp.md), per-section thresholds, and holding a low gear on
+/// the steepest climbs.
 ///
 /// Each strategy gets its target-speed and current-cap profiles re-optimised under the same race
 /// rules (the same pack, so the same energy budget) with the same search budget and seed, each
@@ -66,7 +68,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let paper = sc.strategy.shift.clone();
     let (up, ratio) = (common::SHIFT_UP_RPM, common::SHIFT_DOWN_RATIO);
     // Per row: the code name (files and CSV), the description, the picture's name, the space.
-    let cases: Vec<(&str, String, String, ShiftSpace)> = vec![
+    let cases: Vec<(&str, String, String, ShiftSpace, bool)> = vec![
         (
             "paper",
             format!(
@@ -78,18 +80,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 paper.base.up_rpm[0], paper.base.down_rpm[0]
             ),
             ShiftSpace::Fixed(paper.clone()),
+            false,
         ),
         (
             "global",
             "best global thresholds".into(),
             "best thresholds, one pair for all gears".into(),
             common::GLOBAL_SHIFT,
+            false,
         ),
         (
             "per_gear",
             "thresholds per gear".into(),
             "best thresholds for each gear".into(),
             common::PER_GEAR_SHIFT,
+            false,
+        ),
+        (
+            "per_gear_jumps",
+            "thresholds per gear, a shift may jump several gears".into(),
+            "thresholds per gear with gear jumps".into(),
+            common::PER_GEAR_SHIFT,
+            true,
         ),
         (
             "per_section",
@@ -101,6 +113,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 sections: climbs.clone(),
                 per_gear: false,
             },
+            false,
         ),
         (
             "hold_low_gear",
@@ -110,6 +123,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 base: paper.clone(),
                 sections: climbs.clone(),
             },
+            false,
         ),
     ];
     println!(
@@ -155,9 +169,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "gap",
     ])?;
     let mut table = Vec::new();
-    for (name, description, label, shift_space) in cases {
+    // The car whose shifts may jump every gear at once, for the rows that ask for it.
+    let mut jumping = sc.clone();
+    jumping.car.shift_timing.max_gears_per_shift = jumping.car.gears.rpm_per_mps.len();
+    for (name, description, label, shift_space, jumps) in cases {
+        let sc = if jumps { &jumping } else { &sc };
         let space = common::default_space(
-            &sc,
+            sc,
             rules.attacks,
             common::DEFAULT_TARGET_KNOTS,
             common::DEFAULT_CAP_KNOTS,
@@ -166,7 +184,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let bar = Bar::new(Some(a.evals), None, None);
         let settings = SearchSettings::evaluations(a.seed, a.evals);
         let found = optimise(
-            &common::race_problem(&sc, rules, space, &bar),
+            &common::race_problem(sc, rules, space, &bar),
             &paper,
             &settings,
             Start {
