@@ -265,15 +265,18 @@ fn a_race_with_gear_jumps_shifts_several_gears_at_once_within_the_timing_rules()
     // (as the DP's exported strategies hold their gears): one gear at a time steps down into it.
     let mut sc = common::shipped("kv40-race.toml");
     let mut strategy = sc.strategy_at_kmh(60.0);
-    strategy.shift.sections.push(evlap::model::shift::ShiftSection {
-        start_m: 1000.0,
-        end_m: 1100.0,
-        rule: evlap::model::shift::SectionRule {
-            up_rpm: 3000.0,
-            down_rpm: 1500.0,
-            max_gear: 0,
-        },
-    });
+    strategy
+        .shift
+        .sections
+        .push(evlap::model::shift::ShiftSection {
+            start_m: 1000.0,
+            end_m: 1100.0,
+            rule: evlap::model::shift::SectionRule {
+                up_rpm: 3000.0,
+                down_rpm: 1500.0,
+                max_gear: 0,
+            },
+        });
     let start = sc.start;
     let one = common::run(&sc, &strategy, &start);
     sc.car.shift_timing.max_gears_per_shift = 8;

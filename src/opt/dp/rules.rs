@@ -21,7 +21,7 @@
 
 use rayon::prelude::*;
 
-use super::solve::{Control, DpSolution, DpStage, Problem, Step};
+use super::solve::{Control, DpSolution, DpStage, Problem, Step, Tally};
 use super::{DpError, DpSettings};
 use crate::model::battery::PackState;
 use crate::model::track::{Track, TrackPoint};
@@ -419,8 +419,8 @@ impl Rules<'_, '_> {
         let p = self.p;
         let n = p.nodes.len() - 1;
         let per_c = p.lane.soc_per_coulomb;
-        let (mut v, mut soc, mut t) = (s.start_speed_mps, s.soc_start, 0.0);
-        let (mut charge, mut energy) = (0.0, 0.0);
+        let (mut v, mut soc) = (s.start_speed_mps, s.soc_start);
+        let mut sum = Tally::default();
         let row = |k: usize| &all[k * self.stride..(k + 1) * self.stride];
         let start_gear = (0..self.gears)
             .min_by(|&a, &b| {
@@ -469,12 +469,11 @@ impl Rules<'_, '_> {
                 let (demand, i_b, v_b) = m
                     .piece
                     .map_or((0.0, 0.0, pack.ocv_v), |(d, st)| (d, st.i_b, st.v_b));
-                let q = m.piece.map_or(0.0, |(_, st)| st.i_b * st.dt);
                 stages.push(DpStage {
                     distance_m: p.nodes[k],
                     length_m: p.nodes[m.node] - p.nodes[k],
                     speed_mps: v,
-                    time_s: t,
+                    time_s: sum.time_s,
                     soc,
                     gear: Some(to),
                     demand_a: demand,
@@ -484,15 +483,15 @@ impl Rules<'_, '_> {
                 });
                 shifts.push(DpShift {
                     distance_m: p.nodes[k],
-                    time_s: t,
+                    time_s: sum.time_s,
                     speed_mps: v,
                     from: g,
                     to,
                 });
-                t += m.time_s;
-                charge += q;
-                energy += q * v_b;
-                soc -= q * per_c;
+                // The pause draws nothing; the piece after it what it draws.
+                let piece_dt = m.piece.map_or(0.0, |(_, st)| st.dt);
+                sum.time_s += m.time_s - piece_dt;
+                soc -= sum.add(piece_dt, i_b, v_b) * per_c;
                 (v, g, tau, k) = (m.v1, to, m.tau1, m.node);
                 continue;
             }
@@ -504,7 +503,7 @@ impl Rules<'_, '_> {
                 distance_m: p.nodes[k],
                 length_m: p.nodes[k + 1] - p.nodes[k],
                 speed_mps: v,
-                time_s: t,
+                time_s: sum.time_s,
                 soc,
                 gear: Some(g),
                 demand_a: p.controls[c].demand_a,
@@ -512,17 +511,14 @@ impl Rules<'_, '_> {
                 battery_voltage_v: st.v_b,
                 braked,
             });
-            t += st.dt;
-            charge += st.i_b * st.dt;
-            energy += st.i_b * st.v_b * st.dt;
-            soc -= st.i_b * st.dt * per_c;
+            soc -= sum.add(st.dt, st.i_b, st.v_b) * per_c;
             (v, tau, k) = (st.v1, tau + st.dt, k + 1);
         }
         Ok(RulesSolution {
             solution: DpSolution {
-                time_s: t,
-                charge_c: charge,
-                energy_j: energy,
+                time_s: sum.time_s,
+                charge_c: sum.charge_c,
+                energy_j: sum.energy_j,
                 final_soc: soc,
                 stages,
                 iteration_times_s: Vec::new(),

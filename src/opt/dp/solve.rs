@@ -92,6 +92,27 @@ pub(crate) struct Step {
     pub(crate) v_b: f64,
 }
 
+/// The running sums of a forward pass.
+#[derive(Debug, Default, Clone, Copy)]
+pub(super) struct Tally {
+    /// Time, s.
+    pub(super) time_s: f64,
+    /// Charge drawn, C.
+    pub(super) charge_c: f64,
+    /// Battery terminal energy, J.
+    pub(super) energy_j: f64,
+}
+
+impl Tally {
+    /// Adds `dt` seconds at battery current `i_b` and terminal voltage `v_b`; the charge, C.
+    pub(super) fn add(&mut self, dt: f64, i_b: f64, v_b: f64) -> f64 {
+        self.time_s += dt;
+        self.charge_c += i_b * dt;
+        self.energy_j += i_b * v_b * dt;
+        i_b * dt
+    }
+}
+
 /// A control: coasting, or demand `demand_a` in gear `gear`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Control {
@@ -365,8 +386,8 @@ impl<'a> Problem<'a> {
         let n = self.nodes.len() - 1;
         let len = self.grid.len;
         let per_c = self.lane.soc_per_coulomb;
-        let (mut v, mut soc, mut t) = (s.start_speed_mps, s.soc_start, 0.0);
-        let (mut charge, mut energy) = (0.0, 0.0);
+        let (mut v, mut soc) = (s.start_speed_mps, s.soc_start);
+        let mut sum = Tally::default();
         let mut stages = Vec::with_capacity(n);
         for k in 0..n {
             if soc <= 0.0 {
@@ -382,7 +403,7 @@ impl<'a> Problem<'a> {
                 distance_m: self.nodes[k],
                 length_m: self.nodes[k + 1] - self.nodes[k],
                 speed_mps: v,
-                time_s: t,
+                time_s: sum.time_s,
                 soc,
                 gear: c.gear,
                 demand_a: c.demand_a,
@@ -390,16 +411,13 @@ impl<'a> Problem<'a> {
                 battery_voltage_v: st.v_b,
                 braked: v > self.roads[k].speed_limit_mps,
             });
-            t += st.dt;
-            charge += st.i_b * st.dt;
-            energy += st.i_b * st.v_b * st.dt;
-            soc -= st.i_b * st.dt * per_c;
+            soc -= sum.add(st.dt, st.i_b, st.v_b) * per_c;
             v = st.v1;
         }
         Ok(DpSolution {
-            time_s: t,
-            charge_c: charge,
-            energy_j: energy,
+            time_s: sum.time_s,
+            charge_c: sum.charge_c,
+            energy_j: sum.energy_j,
             final_soc: soc,
             stages,
             iteration_times_s: Vec::new(),
