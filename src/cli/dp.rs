@@ -15,7 +15,9 @@ use evlap::sim::race::run_race;
 ///
 /// Stages of --grid-m metres; the state is the speed on a grid of --speed-step-mps; the controls
 /// are coasting or a motor-current demand of k/--levels of the controller's rating in any gear
-/// (free shifts, no shift pause); above the cornering envelope the simulator's automatic brake.
+/// (free shifts, no shift pause; with --shift-rules the scenario's shift rules, the gear and the
+/// time since the last shift in the state); above the cornering envelope the simulator's
+/// automatic brake.
 /// The battery is taken at the SOC along the solution, iterated.
 /// The solution then becomes a strategy (current cap and target by distance, a gear section per
 /// gear run) that the ordinary race simulator drives for one lap (the upper bound). Prints both

@@ -15,6 +15,7 @@
 //!   pass that reads the solution off.
 //! - [`rules`]: the same with the scenario's shift rules (the gear and the time since the last
 //!   shift in the state; a shift pauses the drive; gear jumps where allowed).
+//! - [`seed`]: the rules DP's strategy as seeds of the search.
 //! - [`export`]: the solution as a strategy the race simulator drives (the upper bound).
 
 pub mod export;
