@@ -1084,6 +1084,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         rounds: 2,
         checkpoint_stride: 8,
         first_cap: cap / plain,
+        until: None,
     };
     let tb = tightened_bound(&sc.car, &sc.track, &root, &wide, &|_, _| {})
         .unwrap()
@@ -1118,6 +1119,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         rounds: 1,
         checkpoint_stride: 8,
         first_cap: 1.03,
+        until: None,
     };
     let tb = tightened_bound(&sc.car, &sc.track, &root, &near, &|_, _| {})
         .unwrap()
@@ -1131,4 +1133,14 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         "the floors did not tighten"
     );
     assert!(races.iter().all(|r| tb.time_s <= r.0));
+
+    // A deadline already passed starts no trial: the untightened bound, from one solve.
+    let late = TightenSettings {
+        until: Some(std::time::Instant::now()),
+        ..near
+    };
+    let tl = tightened_bound(&sc.car, &sc.track, &root, &late, &|_, _| {})
+        .unwrap()
+        .unwrap();
+    assert_eq!((tl.solves, tl.time_s), (1, tb.untightened_s));
 }

@@ -122,13 +122,17 @@ pub fn tightened_bound(
     rules: &evlap::sim::race::RaceRules,
     space: &StrategySpace,
     solves: usize,
+    until: Option<std::time::Instant>,
 ) -> anyhow::Result<Option<evlap::opt::bound::tighten::TightenedBound>> {
     use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
     let mut settings = race_bound_settings(sc, rules, space);
     let (grid_m, solves) = tighten_grid(solves);
     settings.grid_step_m = grid_m;
     let root = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &settings)?;
-    let ts = TightenSettings::within(solves, root.checkpoints().len());
+    let ts = TightenSettings {
+        until,
+        ..TightenSettings::within(solves, root.checkpoints().len())
+    };
     if ts.trials == 0 {
         return Ok(None);
     }

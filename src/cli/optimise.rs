@@ -215,6 +215,10 @@ fn read_bound(path: &std::path::Path) -> Option<BoundCache> {
 /// Tightening solves of the bound without --time or --bound-solves.
 const DEFAULT_BOUND_SOLVES: usize = 12;
 
+/// The share of a `--time` budget after which the bound's tightening starts no further trial (a
+/// loaded machine solves slower than the one-solve-per-5-s rule assumes).
+const BOUND_SHARE: f64 = 0.5;
+
 /// Target-speed knots of the race's default search.
 const RACE_TARGET_KNOTS: usize = 48;
 
@@ -444,7 +448,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
             let plain = common::race_bound(&sc, &rules, &space)?;
             let tightened = if plain.time_s().is_some() {
-                common::tightened_bound(&sc, &rules, &space, settings.bound_solves)?
+                // With a time budget the tightening starts no trial after half of it.
+                let until = settings
+                    .time_s
+                    .map(|s| t0 + std::time::Duration::from_secs_f64(BOUND_SHARE * s));
+                common::tightened_bound(&sc, &rules, &space, settings.bound_solves, until)?
             } else {
                 None
             };

@@ -16,7 +16,9 @@
 //! lower bound for any `T` (and `T` itself when no point of the program finishes within `T`).
 //! `T_f` falls as `T` rises, and the best `T` is the crossing `T_f(T) = T`, bracketed between
 //! the untightened bound and `T_f` of the first trial and bisected for a fixed number of trials,
-//! so that the result does not depend on the machine.
+//! so that the result does not depend on the machine. Only a run with a wall-clock budget sets a
+//! deadline (`until`), after which no further trial starts: the bound so far stays valid, and is
+//! looser on a slower machine.
 
 use rayon::prelude::*;
 
@@ -36,6 +38,9 @@ pub struct TightenSettings {
     pub checkpoint_stride: usize,
     /// The first trial cap, as a multiple of the untightened bound.
     pub first_cap: f64,
+    /// No trial starts after this instant (`None`: every trial runs).
+    #[serde(skip)]
+    pub until: Option<std::time::Instant>,
 }
 
 impl Default for TightenSettings {
@@ -45,6 +50,7 @@ impl Default for TightenSettings {
             rounds: 2,
             checkpoint_stride: 4,
             first_cap: 1.03,
+            until: None,
         }
     }
 }
@@ -184,6 +190,9 @@ pub fn tightened_bound(
     let (mut lo, mut hi) = (untightened_s, f64::INFINITY);
     let mut cap = untightened_s * ts.first_cap;
     for _ in 0..ts.trials {
+        if ts.until.is_some_and(|u| std::time::Instant::now() >= u) {
+            break;
+        }
         match trial(car, track, settings, ts, cap, &mut solves)? {
             Trial::Empty => {
                 if cap > best.0 {
