@@ -1,11 +1,15 @@
-//! The batch simulator agrees with the scalar reference simulator, lane by lane, bitwise.
+//! The batch simulator agrees with the scalar reference simulator, lane by lane, bitwise, on
+//! every instruction set this CPU has (the SIMD kernels and the scalar fallback).
 
 mod common;
 
 use evlap::model::breaker::BreakerState;
 use evlap::model::shift::SectionRule;
 use evlap::model::vehicle::VehicleParams;
-use evlap::sim::batch::{Knots, LaneValues, ParamBatch, StateBatch, StrategyBatch, run_batch};
+use evlap::model::plant::Plant;
+use evlap::sim::batch::{
+    Isa, Knots, LaneValues, ParamBatch, StateBatch, StrategyBatch, run_batch, run_batch_on,
+};
 use evlap::sim::{LapStart, run_lap};
 use proptest::prelude::*;
 
@@ -67,39 +71,109 @@ fn candidate() -> impl Strategy<Value = Candidate> {
         )
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
-    #[test]
-    fn every_lane_equals_the_scalar_lap(cands in prop::collection::vec(candidate(), 1..70)) {
-        let sc = common::shipped("kv40-race.toml");
-        let lap = sc.track.length_m;
-        let tk: Vec<f64> = (0..TARGET_KNOTS).map(|i| lap * i as f64 / (TARGET_KNOTS - 1) as f64).collect();
-        let ck: Vec<f64> = (0..CAP_KNOTS).map(|i| lap * i as f64 / (CAP_KNOTS - 1) as f64).collect();
-        let mut strategies = StrategyBatch::new(
-            8,
-            Knots::new("target", tk).unwrap(),
-            Some(Knots::new("cap", ck).unwrap()),
-            vec![(1200.0, 1550.0), (2700.0, 3000.0)],
-        );
-        let mut params = ParamBatch::default();
-        for c in &cands {
-            let t: Vec<f64> = c.target_kmh.iter().map(|k| k / 3.6).collect();
-            strategies.push(&LaneValues {
+/// The population of `cands` on kv40's race track: strategies and parameters.
+fn population(cands: &[Candidate], lap: f64) -> (StrategyBatch, ParamBatch) {
+    let tk: Vec<f64> = (0..TARGET_KNOTS)
+        .map(|i| lap * i as f64 / (TARGET_KNOTS - 1) as f64)
+        .collect();
+    let ck: Vec<f64> = (0..CAP_KNOTS)
+        .map(|i| lap * i as f64 / (CAP_KNOTS - 1) as f64)
+        .collect();
+    let mut strategies = StrategyBatch::new(
+        8,
+        Knots::new("target", tk).unwrap(),
+        Some(Knots::new("cap", ck).unwrap()),
+        vec![(1200.0, 1550.0), (2700.0, 3000.0)],
+    );
+    let mut params = ParamBatch::default();
+    for c in cands {
+        let t: Vec<f64> = c.target_kmh.iter().map(|k| k / 3.6).collect();
+        strategies
+            .push(&LaneValues {
                 target_mps: &t,
                 cap_a: &c.cap_a,
                 up_rpm: &c.up_rpm,
                 down_rpm: &c.down_rpm,
                 rules: &c.rules,
-            }).unwrap();
-            params.push(&c.params);
+            })
+            .unwrap();
+        params.push(&c.params);
+    }
+    (strategies, params)
+}
+
+/// A sampled car: (trip multiple, fast time constant, resistance scale, wind east, wind north,
+/// speed offset, reaction delay); a zero wind, a scale of 1 and no delay take the nominal paths.
+fn plant() -> impl Strategy<Value = (f64, f64, f64, f64, f64, f64, f64)> {
+    (
+        1.1..1.3f64,
+        15.0..25.0f64,
+        prop_oneof![Just(1.0), 0.8..1.2f64],
+        prop_oneof![Just(0.0), -4.0..4.0f64],
+        -4.0..4.0f64,
+        -0.05..0.05f64,
+        prop_oneof![Just(0.0), 0.0..0.6f64],
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+    #[test]
+    fn every_lane_equals_the_scalar_lap(cands in prop::collection::vec(candidate(), 1..70)) {
+        let sc = common::shipped("kv40-race.toml");
+        let (strategies, params) = population(&cands, sc.track.length_m);
+        let scalar: Vec<_> = cands
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                run_lap(&sc.car, &sc.track, &sc.kernel(), &c.params, &strategies.to_strategy(i), &c.start)
+            })
+            .collect();
+        for isa in Isa::all_available() {
+            let mut state = StateBatch::start(&sc.car, &strategies, |i| cands[i].start);
+            run_batch_on(isa, &sc.car, &sc.track, &sc.kernel(), &strategies, &params, &mut state);
+            for (i, lap) in scalar.iter().enumerate() {
+                // Bitwise: the same step function on the same inputs.
+                prop_assert_eq!(state.summary(i), lap.summary, "{:?}, lane {}", isa, i);
+                prop_assert_eq!(state.breaker(i), lap.end.breaker, "{:?}, lane {}", isa, i);
+            }
         }
-        let mut state = StateBatch::start(&sc.car, &strategies, |i| cands[i].start);
-        run_batch(&sc.car, &sc.track, &sc.kernel(), &strategies, &params, &mut state);
-        for (i, c) in cands.iter().enumerate() {
-            let scalar = run_lap(&sc.car, &sc.track, &sc.kernel(), &c.params, &strategies.to_strategy(i), &c.start);
-            // Bitwise: the same step function on the same inputs.
-            prop_assert_eq!(state.summary(i), scalar.summary, "lane {}", i);
-            prop_assert_eq!(state.breaker(i), scalar.end.breaker);
+    }
+
+    /// Sampled cars (the robust lanes: their own breaker, cells, wind, driver) give the same bits
+    /// on every instruction set as on the scalar path.
+    #[test]
+    fn sampled_cars_agree_on_every_instruction_set(
+        cands in prop::collection::vec((candidate(), plant()), 1..40),
+    ) {
+        let sc = common::shipped("kv40-race.toml");
+        let (c, plants): (Vec<Candidate>, Vec<_>) = cands.into_iter().unzip();
+        let (strategies, mut params) = population(&c, sc.track.length_m);
+        params.plant = plants
+            .iter()
+            .map(|&(trip, tau, scale, east, north, offset, delay)| Plant {
+                breaker: evlap::model::breaker::Breaker {
+                    ultimate_trip_multiple: trip,
+                    fast_time_constant_s: tau,
+                    ..sc.car.breaker
+                },
+                cell_resistance_scale: scale,
+                wind_east_mps: east,
+                wind_north_mps: north,
+                driver_speed_offset: offset,
+                reaction_delay_s: delay,
+            })
+            .collect();
+        let run = |isa| {
+            let mut state = StateBatch::start(&sc.car, &strategies, |i| c[i].start);
+            let steps = run_batch_on(isa, &sc.car, &sc.track, &sc.kernel(), &strategies, &params, &mut state);
+            (steps, state)
+        };
+        let (steps, reference) = run(Isa::Scalar);
+        for isa in Isa::all_available() {
+            let (s, state) = run(isa);
+            prop_assert_eq!(s, steps, "{:?}", isa);
+            prop_assert_eq!(&state, &reference, "{:?}", isa);
         }
     }
 }

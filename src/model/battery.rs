@@ -4,6 +4,7 @@
 //! and the coulomb count `SOC = SOC₀ − ∫ I dt / (3600 · N_p · Ah_cell)`. Positive current is
 //! discharge.
 
+use super::real::Real;
 use super::table::Table1;
 
 /// A pack of identical cells, `cells_in_series` × `strings_in_parallel`.
@@ -86,7 +87,7 @@ impl PackState {
     /// Terminal voltage at discharge current `current_a`, V.
     #[inline]
     pub fn terminal_voltage_v(&self, current_a: f64) -> f64 {
-        self.ocv_v - current_a * self.resistance_ohm
+        terminal_voltage_of(self.ocv_v, self.resistance_ohm, current_a)
     }
 
     /// Discharge current, A, that delivers terminal power `power_w` (the smaller root of
@@ -94,21 +95,40 @@ impl PackState {
     /// current at maximum power.
     #[inline]
     pub fn current_for_power_a(&self, power_w: f64) -> f64 {
-        let v = self.ocv_v;
-        let r = self.resistance_ohm;
-        let disc = v * v - 4.0 * r * power_w;
-        if disc <= 0.0 {
-            return 0.5 * v / r;
-        }
-        // Stable form of (v − √disc) / (2r).
-        2.0 * power_w / (v + disc.sqrt())
+        current_for_power_of(self.ocv_v, self.resistance_ohm, power_w)
     }
 
     /// Terminal power, W, at discharge current `current_a`.
     #[inline]
     pub fn power_at_current_w(&self, current_a: f64) -> f64 {
-        current_a * self.terminal_voltage_v(current_a)
+        power_at_current_of(self.ocv_v, self.resistance_ohm, current_a)
     }
+}
+
+/// [`PackState::terminal_voltage_v`] over any [`Real`], for a pack of open-circuit voltage
+/// `ocv_v` and resistance `resistance_ohm`.
+#[inline(always)]
+pub fn terminal_voltage_of<R: Real>(ocv_v: R, resistance_ohm: R, current_a: R) -> R {
+    ocv_v - current_a * resistance_ohm
+}
+
+/// [`PackState::current_for_power_a`] over any [`Real`].
+#[inline(always)]
+pub fn current_for_power_of<R: Real>(ocv_v: R, resistance_ohm: R, power_w: R) -> R {
+    let (v, r) = (ocv_v, resistance_ohm);
+    let disc = v * v - r * 4.0 * power_w;
+    // Stable form of (v − √disc) / (2r).
+    R::select(
+        disc.le(R::splat(0.0)),
+        v * 0.5 / r,
+        power_w * 2.0 / (v + disc.sqrt()),
+    )
+}
+
+/// [`PackState::power_at_current_w`] over any [`Real`].
+#[inline(always)]
+pub fn power_at_current_of<R: Real>(ocv_v: R, resistance_ohm: R, current_a: R) -> R {
+    current_a * terminal_voltage_of(ocv_v, resistance_ohm, current_a)
 }
 
 #[cfg(test)]

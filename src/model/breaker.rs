@@ -8,6 +8,8 @@
 //! The step is exact for a current held constant over the step:
 //! `θ₁ ← θ₁ e^{−h/τ₁} + a k² (1 − e^{−h/τ₁})`.
 
+use super::real::Real;
+
 /// What happens when the breaker opens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -53,17 +55,65 @@ pub struct BreakerState {
 /// reciprocals, so that a step only multiplies (the complements are the same subtractions the
 /// step made before, done once: the same bits).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BreakerDecay {
-    fast: f64,
-    slow: f64,
+pub struct BreakerDecay<R = f64> {
+    fast: R,
+    slow: R,
     /// 1 − `fast`.
-    fast_gain: f64,
+    fast_gain: R,
     /// 1 − `slow`.
-    slow_gain: f64,
+    slow_gain: R,
     /// 1 − the fast share: the slow node's share of the heating.
-    slow_share: f64,
-    inv_rated: f64,
-    inv_trip: f64,
+    slow_share: R,
+    inv_rated: R,
+    inv_trip: R,
+}
+
+impl BreakerDecay {
+    /// The same factors in every lane.
+    #[inline(always)]
+    pub fn splat<R: Real>(&self) -> BreakerDecay<R> {
+        BreakerDecay {
+            fast: R::splat(self.fast),
+            slow: R::splat(self.slow),
+            fast_gain: R::splat(self.fast_gain),
+            slow_gain: R::splat(self.slow_gain),
+            slow_share: R::splat(self.slow_share),
+            inv_rated: R::splat(self.inv_rated),
+            inv_trip: R::splat(self.inv_trip),
+        }
+    }
+}
+
+impl<R: Real> BreakerDecay<R> {
+    /// Sets lane `i` to `d`.
+    #[inline(always)]
+    pub fn set_lane(&mut self, i: usize, d: &BreakerDecay) {
+        self.fast.set_lane(i, d.fast);
+        self.slow.set_lane(i, d.slow);
+        self.fast_gain.set_lane(i, d.fast_gain);
+        self.slow_gain.set_lane(i, d.slow_gain);
+        self.slow_share.set_lane(i, d.slow_share);
+        self.inv_rated.set_lane(i, d.inv_rated);
+        self.inv_trip.set_lane(i, d.inv_trip);
+    }
+}
+
+/// [`Breaker::heat`] over any [`Real`] (the one definition): heats the nodes `fast` and `slow`
+/// of breakers whose fast share is `fast_share` with `current_a` held for one step of decay
+/// factors `d`; returns the heat as a fraction of the trip threshold.
+#[inline(always)]
+pub fn heat_of<R: Real>(
+    fast_share: R,
+    fast: &mut R,
+    slow: &mut R,
+    current_a: R,
+    d: &BreakerDecay<R>,
+) -> R {
+    let k = current_a * d.inv_rated;
+    let k2 = k * k;
+    *fast = *fast * d.fast + fast_share * k2 * d.fast_gain;
+    *slow = *slow * d.slow + d.slow_share * k2 * d.slow_gain;
+    (*fast + *slow) * d.inv_trip
 }
 
 impl Breaker {
@@ -98,17 +148,13 @@ impl Breaker {
     /// factors are `d`. Returns the new heat as a fraction of the trip threshold (≥ 1 = trips).
     #[inline]
     pub fn heat(&self, st: &mut BreakerState, current_a: f64, d: &BreakerDecay) -> f64 {
-        let k = current_a * d.inv_rated;
-        let k2 = k * k;
-        st.fast = st.fast * d.fast + self.fast_share * k2 * d.fast_gain;
-        st.slow = st.slow * d.slow + d.slow_share * k2 * d.slow_gain;
-        (st.fast + st.slow) * d.inv_trip
+        heat_of(self.fast_share, &mut st.fast, &mut st.slow, current_a, d)
     }
 
     /// `current_a`, or less if held for one step with decay factors `d` it would take the heat
     /// above `fraction` of the trip threshold: the smaller of `current_a` and the largest current
-    /// that leaves the heat at that fraction (0 when even no current leaves it below), with the
-    /// square root taken only when the limit binds. `f64::INFINITY` gives that largest current.
+    /// that leaves the heat at that fraction (0 when even no current leaves it below).
+    /// `f64::INFINITY` gives that largest current.
     #[inline]
     pub fn cap_for_heat_a(
         &self,
@@ -117,16 +163,27 @@ impl Breaker {
         d: &BreakerDecay,
         current_a: f64,
     ) -> f64 {
-        let room = fraction / d.inv_trip - st.fast * d.fast - st.slow * d.slow;
-        if room <= 0.0 {
-            return 0.0;
-        }
+        self.cap_for_heat_of(st.fast, st.slow, fraction, d, current_a)
+    }
+
+    /// [`Breaker::cap_for_heat_a`] over any [`Real`] (the one definition), for breakers in the
+    /// state `fast`, `slow`.
+    #[inline(always)]
+    pub fn cap_for_heat_of<R: Real>(
+        &self,
+        fast: R,
+        slow: R,
+        fraction: f64,
+        d: &BreakerDecay,
+        current_a: R,
+    ) -> R {
+        let zero = R::splat(0.0);
+        let room = R::splat(fraction / d.inv_trip) - fast * d.fast - slow * d.slow;
         let per_k2 = self.fast_share * d.fast_gain + d.slow_share * d.slow_gain;
         let k = current_a * d.inv_rated;
-        if k * k * per_k2 <= room {
-            return current_a;
-        }
-        (room / per_k2).sqrt() / d.inv_rated
+        let fits = (k * k * per_k2).le(room);
+        let largest = (room / per_k2).sqrt() / d.inv_rated;
+        R::select(room.le(zero), zero, R::select(fits, current_a, largest))
     }
 
     /// Heat as a fraction of the trip threshold.

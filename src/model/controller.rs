@@ -11,9 +11,9 @@
 //! With [`BatteryCurrentModel::EqualsDemand`] (the paper's simplification, the full-duty case) the
 //! battery current equals the motor current and the motor sees the full battery voltage.
 
-use super::battery::PackState;
+use super::battery::{PackState, current_for_power_of, power_at_current_of, terminal_voltage_of};
 use super::motor::Motor;
-use super::num::{max, min};
+use super::real::{Mask, Real};
 
 /// How the battery current follows from the motor current.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -59,20 +59,90 @@ pub struct Electrical {
     pub limited: bool,
 }
 
+/// [`Electrical`] over any [`Real`]: what the controller delivers to each lane.
+#[derive(Debug, Clone, Copy)]
+pub struct Delivery<R: Real> {
+    /// Motor current delivered, A.
+    pub motor_current_a: R,
+    /// Motor terminal voltage, V.
+    pub motor_voltage_v: R,
+    /// Battery current (discharge positive), A.
+    pub battery_current_a: R,
+    /// Battery terminal voltage, V.
+    pub battery_voltage_v: R,
+    /// True when a limit held the current below the demand.
+    pub limited: R::Mask,
+}
+
+impl<R: Real> Delivery<R> {
+    /// `a` where `m` holds, else `b`, lane by lane.
+    #[inline(always)]
+    pub fn select(m: R::Mask, a: &Self, b: &Self) -> Self {
+        Self {
+            motor_current_a: R::select(m, a.motor_current_a, b.motor_current_a),
+            motor_voltage_v: R::select(m, a.motor_voltage_v, b.motor_voltage_v),
+            battery_current_a: R::select(m, a.battery_current_a, b.battery_current_a),
+            battery_voltage_v: R::select(m, a.battery_voltage_v, b.battery_voltage_v),
+            limited: (m & a.limited) | (!m & b.limited),
+        }
+    }
+
+    /// No current: the pack at its open-circuit voltage `ocv_v`, the motor at `motor_voltage_v`.
+    #[inline(always)]
+    pub fn idle(ocv_v: R, motor_voltage_v: R) -> Self {
+        let zero = R::splat(0.0);
+        Self {
+            motor_current_a: zero,
+            motor_voltage_v,
+            battery_current_a: zero,
+            battery_voltage_v: ocv_v,
+            limited: R::Mask::splat(false),
+        }
+    }
+}
+
+impl From<Delivery<f64>> for Electrical {
+    #[inline(always)]
+    fn from(d: Delivery<f64>) -> Self {
+        Electrical {
+            motor_current_a: d.motor_current_a,
+            motor_voltage_v: d.motor_voltage_v,
+            battery_current_a: d.battery_current_a,
+            battery_voltage_v: d.battery_voltage_v,
+            limited: d.limited,
+        }
+    }
+}
+
 impl Controller {
     /// `current_a`, or less if it would take the terminal voltage at pack state `pack` below the
-    /// cutback: the smaller of `current_a` and the battery current the cutback allows, dividing
-    /// only when the cutback binds. `f64::INFINITY` gives that current (infinite without a
-    /// cutback).
+    /// cutback: the smaller of `current_a` and the battery current the cutback allows.
+    /// `f64::INFINITY` gives that current (infinite without a cutback).
     #[inline]
     pub fn cap_for_voltage_a(&self, pack: &PackState, current_a: f64) -> f64 {
+        self.cap_for_voltage_of(pack.ocv_v, pack.resistance_ohm, current_a)
+    }
+
+    /// [`Controller::cap_for_voltage_a`] over any [`Real`] (the one definition).
+    #[inline(always)]
+    pub fn cap_for_voltage_of<R: Real>(&self, ocv_v: R, resistance_ohm: R, current_a: R) -> R {
         match self.undervoltage_limit_v {
-            Some(v) if pack.ocv_v - current_a * pack.resistance_ohm >= v => current_a,
-            Some(v) if pack.resistance_ohm > 0.0 => {
-                max((pack.ocv_v - v) / pack.resistance_ohm, 0.0)
+            None => current_a,
+            Some(v) => {
+                let zero = R::splat(0.0);
+                let limit = R::splat(v);
+                let holds = (ocv_v - current_a * resistance_ohm).ge(limit);
+                let cut = ((ocv_v - v) / resistance_ohm).max(zero);
+                R::select(
+                    holds,
+                    current_a,
+                    R::select(
+                        resistance_ohm.gt(zero),
+                        cut,
+                        R::select(ocv_v.lt(limit), zero, current_a),
+                    ),
+                )
             }
-            Some(v) if pack.ocv_v < v => 0.0,
-            _ => current_a,
         }
     }
 
@@ -88,69 +158,87 @@ impl Controller {
         omega_rad_s: f64,
         battery_cap_a: f64,
     ) -> Electrical {
-        let ke_w = motor.back_emf_vs_per_rad * omega_rad_s;
+        self.deliver_of(
+            motor,
+            pack.ocv_v,
+            pack.resistance_ohm,
+            demand_a,
+            omega_rad_s,
+            battery_cap_a,
+        )
+        .into()
+    }
+
+    /// [`Controller::deliver`] over any [`Real`] (the one definition), for a pack of
+    /// open-circuit voltage `ocv_v` and resistance `resistance_ohm`.
+    #[inline(always)]
+    pub fn deliver_of<R: Real>(
+        &self,
+        motor: &Motor,
+        ocv_v: R,
+        resistance_ohm: R,
+        demand_a: R,
+        omega_rad_s: R,
+        battery_cap_a: R,
+    ) -> Delivery<R> {
+        let zero = R::splat(0.0);
+        let ke_w = omega_rad_s * motor.back_emf_vs_per_rad;
         let ra = motor.armature_resistance_ohm;
-        let r = pack.resistance_ohm;
-        let voc = pack.ocv_v;
-        if demand_a <= 0.0 {
-            // No demand, no current (the general formulas give the same, at more cost).
-            return Electrical {
-                motor_voltage_v: ke_w,
-                battery_voltage_v: voc,
-                ..Electrical::default()
-            };
-        }
-        match self.model {
+        let r = resistance_ohm;
+        let voc = ocv_v;
+        // No demand, no current (the general formulas give the same, at more cost).
+        let idle = Delivery::idle(voc, ke_w);
+        let driven = match self.model {
             BatteryCurrentModel::PowerBalance => {
                 let eta = self.efficiency;
                 let inv_eta = 1.0 / eta;
                 // Duty ≤ 1: at full duty V_m = V_batt and I_batt = I_m / η.
-                let i_volt = max((voc - ke_w) / (ra + r * inv_eta), 0.0);
+                let i_volt = ((voc - ke_w) / (r * inv_eta + ra)).max(zero);
                 // Battery cap → largest terminal power → largest motor power → motor current.
                 // Beyond V_oc / 2R more current gives less power: the cap stops there.
-                let cap = if 2.0 * r * battery_cap_a > voc {
-                    0.5 * voc / r
-                } else {
-                    max(battery_cap_a, 0.0)
-                };
-                let p_motor_max = eta * pack.power_at_current_w(cap);
+                let cap = R::select(
+                    (r * 2.0 * battery_cap_a).gt(voc),
+                    voc * 0.5 / r,
+                    battery_cap_a.max(zero),
+                );
+                let p_motor_max = power_at_current_of(voc, r, cap) * eta;
                 let i_power =
-                    2.0 * p_motor_max / (ke_w + (ke_w * ke_w + 4.0 * ra * p_motor_max).sqrt());
-                let limit = min(min(self.motor_current_rating_a, i_volt), i_power);
-                let (i_m, i_b) = if demand_a >= i_power && limit == i_power {
-                    // The battery cap binds: the battery delivers exactly the cap.
-                    (i_power, cap)
-                } else {
-                    let i_m = min(demand_a, max(limit, 0.0));
-                    let p_batt = (ke_w + ra * i_m) * i_m * inv_eta;
-                    (i_m, pack.current_for_power_a(p_batt))
-                };
-                let v_m = ke_w + ra * i_m;
-                Electrical {
+                    p_motor_max * 2.0 / (ke_w + (ke_w * ke_w + p_motor_max * (4.0 * ra)).sqrt());
+                let limit = R::splat(self.motor_current_rating_a)
+                    .min(i_volt)
+                    .min(i_power);
+                // Where the battery cap binds, the battery delivers exactly the cap.
+                let binds = demand_a.ge(i_power) & limit.eq(i_power);
+                let i_m_free = demand_a.min(limit.max(zero));
+                let p_batt = (ke_w + i_m_free * ra) * i_m_free * inv_eta;
+                let i_b_free = current_for_power_of(voc, r, p_batt);
+                let i_m = R::select(binds, i_power, i_m_free);
+                let i_b = R::select(binds, cap, i_b_free);
+                Delivery {
                     motor_current_a: i_m,
-                    motor_voltage_v: v_m,
+                    motor_voltage_v: ke_w + i_m * ra,
                     battery_current_a: i_b,
-                    battery_voltage_v: pack.terminal_voltage_v(i_b),
-                    limited: i_m < demand_a,
+                    battery_voltage_v: terminal_voltage_of(voc, r, i_b),
+                    limited: i_m.lt(demand_a),
                 }
             }
             BatteryCurrentModel::EqualsDemand => {
-                let i_volt = ((voc - ke_w) / (ra + r)).max(0.0);
-                let limit = self
-                    .motor_current_rating_a
-                    .min(i_volt)
-                    .min(battery_cap_a.max(0.0));
-                let i_m = demand_a.max(0.0).min(limit);
-                let v_b = pack.terminal_voltage_v(i_m);
-                Electrical {
+                let i_volt = ((voc - ke_w) / (r + ra)).max_num(zero);
+                let limit = R::splat(self.motor_current_rating_a)
+                    .min_num(i_volt)
+                    .min_num(battery_cap_a.max_num(zero));
+                let i_m = demand_a.max_num(zero).min_num(limit);
+                let v_b = terminal_voltage_of(voc, r, i_m);
+                Delivery {
                     motor_current_a: i_m,
                     motor_voltage_v: v_b,
                     battery_current_a: i_m,
                     battery_voltage_v: v_b,
-                    limited: i_m < demand_a,
+                    limited: i_m.lt(demand_a),
                 }
             }
-        }
+        };
+        Delivery::select(demand_a.le(zero), &idle, &driven)
     }
 }
 

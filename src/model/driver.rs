@@ -5,7 +5,7 @@
 //! demand. Anti-windup by conditional integration: the integral does not grow while the demand
 //! is saturated — by the clamp or by any limit of the controller — in the direction of the error.
 
-use super::num::{max, min};
+use super::real::Real;
 
 /// PID gains and output clamp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,20 +43,48 @@ impl Pid {
         dt_s: f64,
         held_back: bool,
     ) -> f64 {
-        let e = target_mps - speed_mps;
-        let accel = (speed_mps - st.prev_speed_mps) * inv_dt;
-        st.prev_speed_mps = speed_mps;
-        let base = self.kp_a_per_mps * e - self.kd_a_per_mps2 * accel;
-        let trial = self.ki_a_per_m * (st.integral_m + e * dt_s);
-        let u = base + trial;
-        let saturated_high = (u > self.max_current_a || held_back) && e > 0.0;
-        let saturated_low = u < 0.0 && e < 0.0;
-        if !(saturated_high || saturated_low) {
-            st.integral_m += e * dt_s;
-        }
-        min(
-            max(base + self.ki_a_per_m * st.integral_m, 0.0),
-            self.max_current_a,
+        self.demand_of(
+            &mut st.integral_m,
+            &mut st.prev_speed_mps,
+            target_mps,
+            speed_mps,
+            inv_dt,
+            dt_s,
+            held_back,
         )
+    }
+
+    /// [`Pid::demand_a`] over any [`Real`] (the one definition; the memory is `integral_m` and
+    /// `prev_speed_mps`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn demand_of<R: Real>(
+        &self,
+        integral_m: &mut R,
+        prev_speed_mps: &mut R,
+        target_mps: R,
+        speed_mps: R,
+        inv_dt: f64,
+        dt_s: f64,
+        held_back: R::Mask,
+    ) -> R {
+        let zero = R::splat(0.0);
+        let e = target_mps - speed_mps;
+        let accel = (speed_mps - *prev_speed_mps) * inv_dt;
+        *prev_speed_mps = speed_mps;
+        let base = e * self.kp_a_per_mps - accel * self.kd_a_per_mps2;
+        let trial = (*integral_m + e * dt_s) * self.ki_a_per_m;
+        let u = base + trial;
+        let max_current = R::splat(self.max_current_a);
+        let saturated_high = (u.gt(max_current) | held_back) & e.gt(zero);
+        let saturated_low = u.lt(zero) & e.lt(zero);
+        *integral_m = R::select(
+            saturated_high | saturated_low,
+            *integral_m,
+            *integral_m + e * dt_s,
+        );
+        (base + *integral_m * self.ki_a_per_m)
+            .max(zero)
+            .min(max_current)
     }
 }

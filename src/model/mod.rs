@@ -13,6 +13,7 @@ pub mod motor;
 pub mod num;
 pub mod plant;
 pub mod profile;
+pub mod real;
 pub mod shift;
 pub mod table;
 pub mod track;

@@ -5,6 +5,8 @@
 //! `F_aero = ½ ρ C_d A (v − v_wind)² sign(v − v_wind)`, `F_roll = C_rr m g cos θ`,
 //! `F_grade = m g sin θ` and `m_eff = m + J_eq / r_w²`.
 
+use super::real::Real;
+
 /// Air and gravity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Environment {
@@ -85,13 +87,41 @@ impl RoadLoadCoefficients {
     /// Road-load forces at speed `speed_mps` on a grade with the given sine and cosine.
     #[inline]
     pub fn at(&self, speed_mps: f64, sin_grade: f64, cos_grade: f64) -> RoadLoad {
-        let rel = speed_mps - self.wind_speed_mps;
+        let (aero_n, rolling_n, grade_n) = road_load_of(
+            self.aero_n_per_mps2,
+            self.rolling_n,
+            self.weight_n,
+            self.wind_speed_mps,
+            speed_mps,
+            sin_grade,
+            cos_grade,
+        );
         RoadLoad {
-            aero_n: self.aero_n_per_mps2 * rel * rel.abs(),
-            rolling_n: self.rolling_n * cos_grade,
-            grade_n: self.weight_n * sin_grade,
+            aero_n,
+            rolling_n,
+            grade_n,
         }
     }
+}
+
+/// [`RoadLoadCoefficients::at`] over any [`Real`] (the one definition), from the coefficients'
+/// fields: returns (aero, rolling, grade), N.
+#[inline(always)]
+pub fn road_load_of<R: Real>(
+    aero_n_per_mps2: R,
+    rolling_n: R,
+    weight_n: R,
+    wind_speed_mps: R,
+    speed_mps: R,
+    sin_grade: R,
+    cos_grade: R,
+) -> (R, R, R) {
+    let rel = speed_mps - wind_speed_mps;
+    (
+        aero_n_per_mps2 * rel * rel.abs(),
+        rolling_n * cos_grade,
+        weight_n * sin_grade,
+    )
 }
 
 /// Road-load forces at speed `speed_mps` on a grade with the given sine and cosine.
@@ -118,13 +148,34 @@ pub fn acceleration_mps2(
     brake_n: f64,
     load: &RoadLoad,
 ) -> f64 {
-    let net = tractive_n - load.aero_n - load.grade_n - load.rolling_n - brake_n;
-    if speed_mps > 0.0 || net > 0.0 {
-        net * inv_m_eff_kg
-    } else {
-        // At rest: rolling resistance and brakes are static and can only hold the car.
-        0.0
-    }
+    acceleration_of(
+        inv_m_eff_kg,
+        speed_mps,
+        tractive_n,
+        brake_n,
+        (load.aero_n, load.rolling_n, load.grade_n),
+    )
+}
+
+/// [`acceleration_mps2`] over any [`Real`] (the one definition); `load` is (aero, rolling,
+/// grade), N.
+#[inline(always)]
+pub fn acceleration_of<R: Real>(
+    inv_m_eff_kg: R,
+    speed_mps: R,
+    tractive_n: R,
+    brake_n: R,
+    load: (R, R, R),
+) -> R {
+    let (aero_n, rolling_n, grade_n) = load;
+    let zero = R::splat(0.0);
+    let net = tractive_n - aero_n - grade_n - rolling_n - brake_n;
+    // At rest: rolling resistance and brakes are static and can only hold the car.
+    R::select(
+        speed_mps.gt(zero) | net.gt(zero),
+        net * inv_m_eff_kg,
+        zero,
+    )
 }
 
 /// One step of the constant-acceleration integrator: the forces are held over the step, so
@@ -133,26 +184,46 @@ pub fn acceleration_mps2(
 /// When the speed would cross zero the car stops within the step: returns `(Δx, v₁, h_moving)`.
 #[inline]
 pub fn integrate(speed_mps: f64, accel_mps2: f64, h_s: f64) -> (f64, f64, f64) {
+    integrate_of(speed_mps, accel_mps2, h_s)
+}
+
+/// [`integrate`] over any [`Real`] (the one definition).
+#[inline(always)]
+pub fn integrate_of<R: Real>(speed_mps: R, accel_mps2: R, h_s: R) -> (R, R, R) {
+    let zero = R::splat(0.0);
     let v1 = speed_mps + accel_mps2 * h_s;
-    if v1 >= 0.0 {
-        (0.5 * (speed_mps + v1) * h_s, v1, h_s)
-    } else {
-        // a < 0: stops after t* = v₀ / |a|, having travelled v₀² / (2 |a|).
-        let t_stop = speed_mps / -accel_mps2;
-        (0.5 * speed_mps * t_stop, 0.0, t_stop)
-    }
+    let moving = v1.ge(zero);
+    // a < 0: stops after t* = v₀ / |a|, having travelled v₀² / (2 |a|).
+    let t_stop = speed_mps / -accel_mps2;
+    (
+        R::select(
+            moving,
+            (speed_mps + v1) * 0.5 * h_s,
+            speed_mps * 0.5 * t_stop,
+        ),
+        R::select(moving, v1, zero),
+        R::select(moving, h_s, t_stop),
+    )
 }
 
 /// Time, s, to travel `distance_m` from speed `speed_mps` at constant acceleration `accel_mps2`
 /// (the first root of `v t + ½ a t² = d`). Used to place the finish line inside a step.
 #[inline]
 pub fn time_to_cover_s(speed_mps: f64, accel_mps2: f64, distance_m: f64) -> f64 {
-    if distance_m <= 0.0 {
-        return 0.0;
-    }
-    let disc = speed_mps * speed_mps + 2.0 * accel_mps2 * distance_m;
+    time_to_cover_of(speed_mps, accel_mps2, distance_m)
+}
+
+/// [`time_to_cover_s`] over any [`Real`] (the one definition).
+#[inline(always)]
+pub fn time_to_cover_of<R: Real>(speed_mps: R, accel_mps2: R, distance_m: R) -> R {
+    let zero = R::splat(0.0);
+    let disc = speed_mps * speed_mps + accel_mps2 * 2.0 * distance_m;
     // Stable form of (−v + √disc) / a that also holds for a → 0.
-    2.0 * distance_m / (speed_mps + disc.max(0.0).sqrt())
+    R::select(
+        distance_m.le(zero),
+        zero,
+        distance_m * 2.0 / (speed_mps + disc.max_num(zero).sqrt()),
+    )
 }
 
 #[cfg(test)]

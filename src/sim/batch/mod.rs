@@ -13,8 +13,10 @@
 //! for the whole lap, and a lane that has finished costs nothing more — a batch whose lanes end at
 //! very different times keeps its rate.
 
+mod simd;
 mod strategy;
 
+pub use simd::Isa;
 pub use strategy::{Knots, LaneStrategy, LaneValues, StrategyBatch};
 
 use rayon::prelude::*;
@@ -22,7 +24,7 @@ use rayon::prelude::*;
 use crate::model::Car;
 use crate::model::breaker::BreakerState;
 use crate::model::driver::PidState;
-use crate::model::plant::{Plant, PlantLane};
+use crate::model::plant::Plant;
 use crate::model::table::TableError;
 use crate::model::track::Track;
 use crate::model::vehicle::VehicleParams;
@@ -31,8 +33,13 @@ use crate::sim::step::{
     Hints, Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, Totals, step,
 };
 
-/// Lanes per unit of parallel work.
+/// Lanes per unit of parallel work when the lanes' states are set up.
 pub const CHUNK_LANES: usize = 8;
+
+/// Lanes per unit of parallel work of a run: enough for the SIMD slots to be refilled many
+/// times (a chunk does not wait for its slowest lane with empty slots), few enough that two
+/// threads share a few thousand lanes evenly.
+pub const RUN_CHUNK_LANES: usize = 128;
 
 /// Why a batch could not be assembled.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -392,9 +399,23 @@ pub fn run_to_end<L: LapStrategy>(
     steps
 }
 
-/// Runs every lane of `state` to the end of its lap, in parallel on the current rayon pool.
-/// Returns the number of steps simulated.
+/// Runs every lane of `state` to the end of its lap, in parallel on the current rayon pool, on
+/// the best instruction set of this CPU ([`Isa::best`]). Returns the number of steps simulated.
 pub fn run_batch(
+    car: &Car,
+    track: &Track,
+    kernel: &Kernel,
+    strategies: &StrategyBatch,
+    params: &ParamBatch,
+    state: &mut StateBatch,
+) -> u64 {
+    run_batch_on(Isa::best(), car, track, kernel, strategies, params, state)
+}
+
+/// [`run_batch`] on the instruction set `isa` (the scalar path where this CPU lacks it). Every
+/// instruction set gives the same bits.
+pub fn run_batch_on(
+    isa: Isa,
     car: &Car,
     track: &Track,
     kernel: &Kernel,
@@ -408,24 +429,34 @@ pub fn run_batch(
         params.plant.is_empty() || params.plant.len() == state.len(),
         "no plant or one per lane"
     );
+    let isa = if isa.available() { isa } else { Isa::Scalar };
+    let sh = simd::Shared {
+        car,
+        track,
+        kernel,
+        strategies,
+        params,
+    };
     state
-        .chunks_mut(CHUNK_LANES)
+        .chunks_mut(RUN_CHUNK_LANES)
         .into_par_iter()
         .enumerate()
-        .map(|(c, mut ch)| {
-            let mut steps = 0;
-            for j in 0..ch.len() {
-                let i = c * CHUNK_LANES + j;
-                let mut lane = Lane::new(car, &params.get(i));
-                lane.plant = params.plant.get(i).map(|p| PlantLane::new(p, kernel.dt_s));
-                let strategy = strategies.lane(i);
-                let mut st = ch.load(j);
-                steps += run_to_end(car, track, kernel, &lane, &strategy, &mut st);
-                ch.store(j, &st);
-            }
-            steps
-        })
+        .map(|(c, mut ch)| simd::run_chunk(isa, sh, &mut ch, c * RUN_CHUNK_LANES))
         .sum()
+}
+
+/// The scalar path of a chunk: each lane loaded, run to its end by the scalar step, stored.
+fn run_chunk_scalar(sh: simd::Shared, ch: &mut StateChunk, base: usize) -> u64 {
+    let mut steps = 0;
+    for j in 0..ch.len() {
+        let i = base + j;
+        let lane = sh.lane(i);
+        let strategy = sh.strategies.lane(i);
+        let mut st = ch.load(j);
+        steps += run_to_end(sh.car, sh.track, sh.kernel, &lane, &strategy, &mut st);
+        ch.store(j, &st);
+    }
+    steps
 }
 
 /// Bytes per lane of a batch: state, parameters, strategy and summary.

@@ -10,20 +10,19 @@
 //! use their exact exponential update for a current held over the step. The finish line is placed
 //! inside the last step by solving `v t + ½ a t² = d` for the exact lap time.
 
+pub mod kernel;
+
+pub use kernel::{LaneConsts, State, advance};
+
 use crate::model::Car;
-use crate::model::breaker::{BreakerDecay, BreakerState, TripAction};
+use crate::model::breaker::{BreakerDecay, BreakerState};
 use crate::model::controller::Electrical;
 use crate::model::driver::PidState;
-use crate::model::motor::RPM_TO_RAD_PER_S;
-use crate::model::num::{max, min};
 use crate::model::plant::PlantLane;
 use crate::model::profile::Profile;
 use crate::model::shift::{ShiftInput, ShiftPolicy};
 use crate::model::track::{Track, TrackPoint};
-use crate::model::vehicle::{self, RoadLoad, RoadLoadCoefficients, VehicleParams};
-
-/// Below this, A, a lagged demand whose driver has released it is zero (robust lanes only).
-const LAG_RELEASED_A: f64 = 1e-3;
+use crate::model::vehicle::{RoadLoad, RoadLoadCoefficients, VehicleParams};
 
 /// How a lap ended (or that it has not yet).
 #[derive(
@@ -96,6 +95,29 @@ pub trait LapStrategy {
     fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize);
     /// The gear the shift strategy proposes.
     fn propose_gear(&self, input: &ShiftInput) -> usize;
+}
+
+impl<T: LapStrategy + ?Sized> LapStrategy for &T {
+    #[inline(always)]
+    fn target_speed_mps(&self, distance_m: f64) -> f64 {
+        (**self).target_speed_mps(distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_a(&self, distance_m: f64) -> Option<f64> {
+        (**self).battery_current_cap_a(distance_m)
+    }
+    #[inline(always)]
+    fn target_speed_from(&self, hint: usize, distance_m: f64) -> (f64, usize) {
+        (**self).target_speed_from(hint, distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize) {
+        (**self).battery_current_cap_from(hint, distance_m)
+    }
+    #[inline(always)]
+    fn propose_gear(&self, input: &ShiftInput) -> usize {
+        (**self).propose_gear(input)
+    }
 }
 
 impl<S: ShiftPolicy> LapStrategy for Strategy<S> {
@@ -397,7 +419,8 @@ impl LaneState {
 }
 
 /// Advances one lane by one step. Pure: no allocation, no I/O, no `Result`; a lap that ends
-/// sets `st.status`. Calling it on a lane that is not `Running` does nothing.
+/// sets `st.status`. Calling it on a lane that is not `Running` does nothing. This is the kernel
+/// ([`kernel::advance`]) at `R = f64`: the batch simulator's SIMD lanes run the same function.
 #[inline]
 pub fn step<L: LapStrategy>(
     car: &Car,
@@ -407,230 +430,47 @@ pub fn step<L: LapStrategy>(
     strategy: &L,
     st: &mut LaneState,
 ) -> StepReport {
-    let mut r = StepReport::default();
     if st.status != LapStatus::Running {
+        return StepReport::default();
+    }
+    let consts = LaneConsts::<f64>::splat(car, k, lane);
+    let mut state = State::<f64>::splat(st);
+    let c = advance::<f64, &L>(car, track, k, &consts, &strategy, &mut state);
+    *st = state.lane(0);
+    let [elevation_m, sin_grade, cos_grade, speed_limit_mps] = c.road;
+    let mut r = StepReport {
+        target_mps: c.target_mps,
+        demand_a: c.demand_a,
+        elec: c.elec.into(),
+        motor_speed_rpm: c.motor_speed_rpm,
+        motor_torque_nm: c.motor_torque_nm,
+        tractive_n: c.tractive_n,
+        road: TrackPoint {
+            elevation_m,
+            sin_grade,
+            cos_grade,
+            speed_limit_mps,
+        },
+        ..StepReport::default()
+    };
+    if c.cutoff {
+        // The lap ended before the forces: the report stops at the electrical point.
         return r;
     }
-    let dt = k.dt_s;
-    let s = st.distance_m;
-    let v = st.speed_mps;
-    let hints = &mut st.hints;
-    let (road, segment) = track.at_from(hints.track as usize, s);
-    hints.track = segment as u32;
-    r.road = road;
-
-    // Driver: target speed, capped by the cornering envelope; PID → current demand.
-    let envelope = road.speed_limit_mps;
-    let (strategy_target, segment) = strategy.target_speed_from(hints.target as usize, s);
-    hints.target = segment as u32;
-    let mut target = min(strategy_target, envelope);
-    if let Some(p) = &lane.plant {
-        target *= 1.0 + p.plant.driver_speed_offset;
-    }
-    r.target_mps = target;
-    let mut demand = car
-        .driver
-        .demand_a(&mut st.pid, target, v, k.inv_dt, dt, st.held_back);
-    if let Some(p) = lane.plant.as_ref().filter(|p| p.lag_gain < 1.0) {
-        st.lagged_demand_a += (demand - st.lagged_demand_a) * p.lag_gain;
-        // A released lag decays geometrically and never reaches zero by itself: below a
-        // milliampere it is zero, so that a coasting lane takes the controller's no-demand path.
-        if demand <= 0.0 && st.lagged_demand_a.abs() < LAG_RELEASED_A {
-            st.lagged_demand_a = 0.0;
-        }
-        demand = st.lagged_demand_a;
-    }
-    r.demand_a = demand;
-
-    // Gear: the policy proposes, the timing rules dispose.
-    let mut rpm = v * car.gears.rpm_per_mps[st.gear];
-    if st.time_s - st.last_shift_s >= car.shift_timing.min_interval_s {
-        let proposed = strategy.propose_gear(&ShiftInput {
-            gear: st.gear,
-            motor_speed_rpm: rpm,
-            distance_m: s,
-        });
-        if proposed != st.gear {
-            st.gear = proposed;
-            st.last_shift_s = st.time_s;
-            st.shift_until_s = st.time_s + car.shift_timing.duration_s;
-            st.totals.shifts += 1;
-            rpm = v * car.gears.rpm_per_mps[st.gear];
-        }
-    }
-    r.motor_speed_rpm = rpm;
-    let omega = rpm * RPM_TO_RAD_PER_S;
-
-    // Controller and motor.
-    let (mut pack, segment) = car.battery.pack_near(st.hints.soc as usize, st.soc);
-    st.hints.soc = segment as u32;
-    if let Some(p) = lane
-        .plant
-        .as_ref()
-        .filter(|p| p.plant.cell_resistance_scale != 1.0)
-    {
-        let extra = car.battery.extra_resistance_ohm;
-        pack.resistance_ohm = extra + (pack.resistance_ohm - extra) * p.plant.cell_resistance_scale;
-    }
-    let drive = !st.breaker_open && st.time_s >= st.shift_until_s;
-    let (cap, segment) = strategy.battery_current_cap_from(st.hints.cap as usize, s);
-    st.hints.cap = segment as u32;
-    // The controller's limiters: low-voltage cutback (on the measured voltage) and the I²t
-    // limiter on its model of the nominal breaker.
-    let mut cap = car
-        .controller
-        .cap_for_voltage_a(&pack, cap.unwrap_or(car.controller.battery_current_limit_a));
-    if let Some(limit) = car.controller.breaker_heat_limit {
-        let estimate = if lane.plant.is_some() {
-            &st.estimate
-        } else {
-            &st.breaker
-        };
-        cap = car
-            .breaker
-            .cap_for_heat_a(estimate, limit, &k.decay, cap * k.inv_strings)
-            / k.inv_strings;
-    }
-    let elec = if drive {
-        car.controller
-            .deliver(&car.motor, &pack, demand, omega, cap)
-    } else {
-        Electrical {
-            battery_voltage_v: pack.ocv_v,
-            ..Electrical::default()
-        }
+    let (aero_n, rolling_n, grade_n) = c.load;
+    r.load = RoadLoad {
+        aero_n,
+        rolling_n,
+        grade_n,
     };
-    st.held_back = elec.limited;
-    r.elec = elec;
-    // The hub's freewheel passes only positive torque.
-    let torque = if elec.motor_current_a > 0.0 {
-        let hint = (
-            st.hints.motor_current as usize,
-            st.hints.motor_speed as usize,
-        );
-        let (torque, (i, j)) = car.motor.torque_near_nm(hint, elec.motor_current_a, rpm);
-        st.hints.motor_current = i as u32;
-        st.hints.motor_speed = j as u32;
-        max(torque, 0.0)
-    } else {
-        0.0
-    };
-    r.motor_torque_nm = torque;
-    let tractive = torque * car.gears.force_per_nm[st.gear];
-    r.tractive_n = tractive;
-
-    if elec.battery_voltage_v < car.battery.cutoff_voltage_v || st.soc <= 0.0 {
-        st.status = LapStatus::BatteryCutoff;
+    r.brake_n = c.brake_n;
+    r.accel_mps2 = c.accel_mps2;
+    if st.status == LapStatus::NumericalFailure {
         return r;
     }
-
-    // Forces and motion.
-    let load = match &lane.plant {
-        Some(p) if p.windy => {
-            // The wind's component along the track's heading (positive: a tail wind).
-            let [east, north] = track.heading(st.hints.track as usize);
-            let mut coefficients = lane.road;
-            coefficients.wind_speed_mps +=
-                p.plant.wind_east_mps * east + p.plant.wind_north_mps * north;
-            coefficients.at(v, road.sin_grade, road.cos_grade)
-        }
-        _ => lane.road.at(v, road.sin_grade, road.cos_grade),
-    };
-    r.load = load;
-    let brake = if v > envelope {
-        lane.params.mass_kg
-            * min(
-                (v - envelope) * k.inv_brake_response,
-                car.brakes.max_decel_mps2,
-            )
-    } else {
-        0.0
-    };
-    r.brake_n = brake;
-    let a = vehicle::acceleration_mps2(lane.inv_m_eff_kg, v, tractive, brake, &load);
-    r.accel_mps2 = a;
-    let (mut dx, mut v1, _) = vehicle::integrate(v, a, dt);
-    let mut h = dt;
-    let to_go = k.lap_distance_m - s;
-    if dx >= to_go {
-        h = vehicle::time_to_cover_s(v, a, to_go);
-        dx = to_go;
-        v1 = v + a * h;
-        st.status = LapStatus::Finished;
-    }
-    // No NaN or infinity leaves the kernel: such a step ends the lap before it changes the state.
-    let i_b = elec.battery_current_a;
-    if !(a.is_finite()
-        && (load.aero_n + load.grade_n + load.rolling_n).is_finite()
-        && v1.is_finite()
-        && dx.is_finite()
-        && h.is_finite()
-        && i_b.is_finite()
-        && elec.battery_voltage_v.is_finite())
-    {
-        st.status = LapStatus::NumericalFailure;
-        return r;
-    }
-    r.h_s = h;
-
-    r.dx_m = dx;
+    r.h_s = c.h_s;
+    r.dx_m = c.dx_m;
     r.gear = st.gear;
-
-    // Electrical integration over the time the step covered.
-    let t = &mut st.totals;
-    t.battery_energy_j += elec.battery_voltage_v * i_b * h;
-    t.charge_c += i_b * h;
-    t.max_battery_current_a = max(t.max_battery_current_a, i_b);
-    t.min_battery_voltage_v = min(t.min_battery_voltage_v, elec.battery_voltage_v);
-    // The SOC stops at its physical floor; the cut-off check of the next step ends the lap.
-    st.soc = max(st.soc - i_b * h * lane.soc_per_coulomb, 0.0);
-
-    // Breaker: each string carries its share of the current.
-    let string_current = i_b * k.inv_strings;
-    let heat = match &lane.plant {
-        None if h == dt => car.breaker.heat(&mut st.breaker, string_current, &k.decay),
-        None => car
-            .breaker
-            .heat(&mut st.breaker, string_current, &car.breaker.decay(h)),
-        Some(p) => {
-            // The real breaker heats by its own constants; the controller's model by the
-            // nominal ones.
-            let b = &p.plant.breaker;
-            if h == dt {
-                car.breaker.heat(&mut st.estimate, string_current, &k.decay);
-                b.heat(&mut st.breaker, string_current, &p.decay)
-            } else {
-                car.breaker
-                    .heat(&mut st.estimate, string_current, &car.breaker.decay(h));
-                b.heat(&mut st.breaker, string_current, &b.decay(h))
-            }
-        }
-    };
-    r.breaker_heat = heat;
-    t.max_breaker_heat = max(t.max_breaker_heat, heat);
-    if !st.breaker_open && heat >= 1.0 {
-        t.breaker_trips += 1;
-        st.breaker_open = true;
-        if car.breaker.on_trip == TripAction::End && st.status == LapStatus::Running {
-            st.status = LapStatus::BreakerTripped;
-        }
-    } else if st.breaker_open
-        && car.breaker.on_trip == TripAction::Reset
-        && heat < car.breaker.reset_heat_fraction
-    {
-        st.breaker_open = false;
-    }
-
-    st.time_s += h;
-    st.distance_m += dx;
-    st.speed_mps = v1;
-    if st.status == LapStatus::Running {
-        st.still_s = if v1 <= 0.0 { st.still_s + h } else { 0.0 };
-        if st.still_s >= k.sim.stall_time_s {
-            st.status = LapStatus::Stalled;
-        } else if st.time_s >= k.sim.time_limit_s {
-            st.status = LapStatus::TimeLimit;
-        }
-    }
+    r.breaker_heat = c.breaker_heat;
     r
 }
