@@ -1,12 +1,13 @@
 //! Criterion benchmarks of the simulators on `scenarios/kv40-race.toml` at dt = 0.05 s: one step,
 //! one scalar lap (with and without its trace), and batches of 1, 64, 1024 and 16384 candidates
-//! (a random search population: 24 target knots, 12 current-cap knots, per-gear thresholds).
+//! (a random search population: 24 target knots, 12 current-cap knots, per-gear thresholds), and
+//! 1024 candidates on one thread on each instruction set of the batch kernel this CPU has.
 //! `evlap bench` prints the same throughput as candidate-steps per second.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use evlap::io::Scenario;
 use evlap::opt::sample::{Spread, sample_strategies};
-use evlap::sim::batch::{ParamBatch, StateBatch, run_batch};
+use evlap::sim::batch::{Isa, ParamBatch, StateBatch, run_batch, run_batch_on};
 use evlap::sim::{Lane, LaneState, LapStatus, lap_summary, run_lap, step};
 use rand::SeedableRng;
 use std::hint::black_box;
@@ -93,5 +94,35 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, scalar, batch);
+/// The batch kernel on each instruction set, one thread, the same population.
+fn by_isa(c: &mut Criterion) {
+    let sc = scenario();
+    let k = sc.kernel();
+    let n = 1024;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let strategies = sample_strategies(8, sc.track.length_m, n, 24, 12, Spread::SEARCH, &mut rng);
+    let params = ParamBatch::uniform(&sc.car.params, n);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut g = c.benchmark_group("batch by isa (1024 lanes, 1 thread)");
+    g.sample_size(10);
+    for isa in Isa::all_available() {
+        let mut probe = StateBatch::start(&sc.car, &strategies, |_| sc.start);
+        let steps = run_batch_on(isa, &sc.car, &sc.track, &k, &strategies, &params, &mut probe);
+        g.throughput(Throughput::Elements(steps));
+        g.bench_function(isa.as_str(), |b| {
+            b.iter(|| {
+                pool.install(|| {
+                    let mut state = StateBatch::start(&sc.car, &strategies, |_| sc.start);
+                    run_batch_on(isa, &sc.car, &sc.track, &k, &strategies, &params, &mut state)
+                })
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, scalar, batch, by_isa);
 criterion_main!(benches);

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Context;
 use evlap::io::Scenario;
 use evlap::opt::sample::{Spread, sample_strategies};
-use evlap::sim::batch::{ParamBatch, StateBatch, StrategyBatch, bytes_per_lane, run_batch};
+use evlap::sim::batch::{Isa, ParamBatch, StateBatch, StrategyBatch, bytes_per_lane, run_batch_on};
 use evlap::sim::lap_summary;
 use rand::SeedableRng;
 use serde::Serialize;
@@ -17,6 +17,10 @@ use serde::Serialize;
 /// per-gear thresholds) on the scenario: the scalar simulator lap by lap on one thread, the batch
 /// simulator on one thread and on all threads, and a "mixed" batch whose laps last from ~8 to
 /// ~20 minutes. Each figure is the median of --repeats runs measured in this one process.
+///
+/// The batch runs on the best SIMD instruction set of this CPU (AVX-512: 8 lanes, AVX2: 4, else
+/// the scalar step lane by lane); --isa forces one, and --compare-isas measures the batch on one
+/// thread on every instruction set this CPU has, side by side in the same run.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML).
@@ -37,6 +41,33 @@ pub struct Args {
     /// Measure only the batch on all threads (quick with a million candidates: a memory check).
     #[arg(long)]
     batch_only: bool,
+    /// Instruction set of the batch kernel (default: the best this CPU has).
+    #[arg(long, value_enum)]
+    isa: Option<IsaArg>,
+    /// Also measure the batch on one thread on every instruction set this CPU has.
+    #[arg(long)]
+    compare_isas: bool,
+}
+
+/// An instruction set on the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum IsaArg {
+    /// One lane at a time (the scalar step).
+    Scalar,
+    /// AVX2 + FMA: 4 lanes.
+    Avx2,
+    /// AVX-512: 8 lanes.
+    Avx512,
+}
+
+impl From<IsaArg> for Isa {
+    fn from(a: IsaArg) -> Isa {
+        match a {
+            IsaArg::Scalar => Isa::Scalar,
+            IsaArg::Avx2 => Isa::Avx2,
+            IsaArg::Avx512 => Isa::Avx512,
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -45,6 +76,10 @@ struct Report {
     candidates: usize,
     threads: usize,
     repeats: usize,
+    /// Instruction set of the batch kernel.
+    isa: Isa,
+    /// f64 lanes per instruction of that instruction set.
+    simd_lanes: usize,
     dt_s: f64,
     steps_per_lap: f64,
     scalar_steps_per_s: Option<f64>,
@@ -62,6 +97,8 @@ struct Report {
     /// Candidate × sampled-car lanes of a robust search (the scenario's [uncertainty]).
     robust_steps_per_s: Option<f64>,
     robust_to_batch_ratio: Option<f64>,
+    /// With --compare-isas: the batch on one thread on each instruction set, steps/s.
+    batch_steps_per_s_1t_by_isa: Option<std::collections::BTreeMap<&'static str, f64>>,
     peak_rss_bytes: Option<u64>,
 }
 
@@ -71,10 +108,16 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// (steps, seconds) of one batch run.
-fn time_batch(sc: &Scenario, strategies: &StrategyBatch, params: &ParamBatch) -> (u64, f64) {
+fn time_batch(
+    isa: Isa,
+    sc: &Scenario,
+    strategies: &StrategyBatch,
+    params: &ParamBatch,
+) -> (u64, f64) {
     let mut state = StateBatch::start(&sc.car, strategies, |_| sc.start);
     let t0 = Instant::now();
-    let steps = run_batch(
+    let steps = run_batch_on(
+        isa,
         &sc.car,
         &sc.track,
         &sc.kernel(),
@@ -96,6 +139,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     anyhow::ensure!(a.candidates > 0, "--candidates must be at least 1");
     anyhow::ensure!(a.repeats > 0, "--repeats must be at least 1");
     let sc = Scenario::load(&a.scenario)?;
+    let isa = a.isa.map_or_else(Isa::best, Isa::from);
+    anyhow::ensure!(
+        isa.available(),
+        "--isa {}: this CPU does not have it (it has {})",
+        isa.as_str(),
+        Isa::all_available()
+            .iter()
+            .map(|i| i.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let threads = a
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -154,11 +208,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     for _ in 0..a.repeats {
         if !a.batch_only {
             note("batch, 1 thread …");
-            let (s, t) = pool1.install(|| time_batch(&sc, &strategies, &params));
+            let (s, t) = pool1.install(|| time_batch(isa, &sc, &strategies, &params));
             one.push(s as f64 / t);
         }
         note(&format!("batch, {threads} threads …"));
-        let (s, t) = pool.install(|| time_batch(&sc, &strategies, &params));
+        let (s, t) = pool.install(|| time_batch(isa, &sc, &strategies, &params));
         steps_per_lap = s as f64 / a.candidates as f64;
         all.push(s as f64 / t);
         if let Some((strategies, params, starts)) = &robust_lanes {
@@ -166,17 +220,41 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let (s, t) = pool.install(|| {
                 let mut state = StateBatch::start(&sc.car, strategies, |i| starts[i]);
                 let t0 = Instant::now();
-                let s = run_batch(&sc.car, &sc.track, &kernel, strategies, params, &mut state);
+                let s = run_batch_on(
+                    isa,
+                    &sc.car,
+                    &sc.track,
+                    &kernel,
+                    strategies,
+                    params,
+                    &mut state,
+                );
                 (s, t0.elapsed().as_secs_f64())
             });
             rob.push(s as f64 / t);
         }
         if !a.batch_only {
             note(&format!("mixed batch, {threads} threads …"));
-            let (s, t) = pool.install(|| time_batch(&sc, &mixed, &params));
+            let (s, t) = pool.install(|| time_batch(isa, &sc, &mixed, &params));
             mix.push(s as f64 / t);
         }
     }
+    // Every instruction set on one thread, side by side, the repeats interleaved.
+    let by_isa = a.compare_isas.then(|| {
+        let isas = Isa::all_available();
+        let mut rates = vec![Vec::new(); isas.len()];
+        for _ in 0..a.repeats {
+            for (k, &i) in isas.iter().enumerate() {
+                note(&format!("batch on {}, 1 thread …", i.as_str()));
+                let (s, t) = pool1.install(|| time_batch(i, &sc, &strategies, &params));
+                rates[k].push(s as f64 / t);
+            }
+        }
+        isas.iter()
+            .zip(rates)
+            .map(|(i, r)| (i.as_str(), median(r)))
+            .collect::<std::collections::BTreeMap<_, _>>()
+    });
     let med = |v: Vec<f64>| (!v.is_empty()).then(|| median(v));
     let (scalar, one, mix, rob) = (med(scalar), med(one), med(mix), med(rob));
     let all = median(all);
@@ -186,6 +264,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         candidates: a.candidates,
         threads,
         repeats: a.repeats,
+        isa,
+        simd_lanes: isa.lanes(),
         dt_s: sc.sim.dt_s,
         steps_per_lap,
         scalar_steps_per_s: scalar,
@@ -202,6 +282,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         bytes_for_1m_lanes: bpl * 1_000_000,
         robust_steps_per_s: rob,
         robust_to_batch_ratio: rob.map(|r| r / all),
+        batch_steps_per_s_1t_by_isa: by_isa,
         peak_rss_bytes: peak_rss_bytes(),
     };
     if a.json {
@@ -209,8 +290,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     println!(
-        "{} — {} candidates, dt {} s, {:.0} steps per lap, median of {} runs",
-        r.scenario, r.candidates, r.dt_s, r.steps_per_lap, r.repeats
+        "{} — {} candidates, dt {} s, {:.0} steps per lap, median of {} runs; batch on {} ({} lanes)",
+        r.scenario,
+        r.candidates,
+        r.dt_s,
+        r.steps_per_lap,
+        r.repeats,
+        r.isa.as_str(),
+        r.simd_lanes
     );
     let fmt = |v: Option<f64>, prec: usize| v.map_or("—".to_string(), |x| format!("{x:.prec$e}"));
     let fmt1 = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.1}"));
@@ -247,6 +334,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         r.thread_scaling.map_or("—".into(), |x| format!("{x:.2}×")),
         r.batch_steps_per_s_per_core
     );
+    for (name, rate) in r.batch_steps_per_s_1t_by_isa.iter().flatten() {
+        println!("  batch on {name:<8}, 1 thread {rate:>12.3e}");
+    }
     println!(
         "  memory: {} bytes per lane ({:.0} MiB for a million lanes); peak RSS {}",
         r.bytes_per_lane,

@@ -54,15 +54,38 @@ impl Battery {
 
     #[inline(always)]
     fn pack_in(&self, i: usize, t: f64) -> PackState {
+        let (ocv_v, resistance_ohm) = self.pack_of(self.cell_in(i, t));
+        PackState {
+            ocv_v,
+            resistance_ohm,
+        }
+    }
+
+    /// The cell's open-circuit voltage, V, and resistance, Ω, at `soc`, trying the table's SOC
+    /// segment `hint` first (as [`Battery::pack_near`]); returns them and the segment found.
+    #[inline(always)]
+    pub fn cell_near(&self, hint: usize, soc: f64) -> ((f64, f64), usize) {
+        let (i, t) = self.cell_ocv_v.axis().locate_near(hint, soc);
+        (self.cell_in(i, t), i)
+    }
+
+    #[inline(always)]
+    fn cell_in(&self, i: usize, t: f64) -> (f64, f64) {
         debug_assert!(self.cell_ocv_v.axis() == self.cell_resistance_ohm.axis());
+        (
+            self.cell_ocv_v.interpolate(i, t),
+            self.cell_resistance_ohm.interpolate(i, t),
+        )
+    }
+
+    /// The pack's open-circuit voltage, V, and resistance, Ω, from its cell's (over any
+    /// [`Real`]; the one definition).
+    #[inline(always)]
+    pub fn pack_of<R: Real>(&self, cell: (R, R)) -> (R, R) {
         let ns = self.cells_in_series as f64;
         let np = self.strings_in_parallel as f64;
-        let ocv = self.cell_ocv_v.interpolate(i, t);
-        let r = self.cell_resistance_ohm.interpolate(i, t);
-        PackState {
-            ocv_v: ns * ocv,
-            resistance_ohm: ns * r / np + self.extra_resistance_ohm,
-        }
+        let (ocv, r) = cell;
+        (ocv * ns, r * ns / np + self.extra_resistance_ohm)
     }
 
     /// Pack capacity, A·h, for a cell capacity `cell_capacity_ah`.

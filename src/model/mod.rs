@@ -14,6 +14,8 @@ pub mod num;
 pub mod plant;
 pub mod profile;
 pub mod real;
+#[cfg(target_arch = "x86_64")]
+pub mod real_x86;
 pub mod shift;
 pub mod table;
 pub mod track;

@@ -66,6 +66,10 @@ pub trait Real:
     fn mask_from(f: impl FnMut(usize) -> bool) -> Self::Mask;
     /// A value from one `f64` per lane.
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// The lanes as a per-lane value (an array; one store).
+    fn to_of(self) -> Self::Of<f64>;
+    /// A value from its lanes (one load).
+    fn from_of(a: &Self::Of<f64>) -> Self;
     /// Lane `i` of a per-lane value.
     fn of<T: Copy>(a: &Self::Of<T>, i: usize) -> T;
     /// Lane `i` of a per-lane value, to change.
@@ -171,6 +175,14 @@ impl Real for f64 {
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
         f(0)
+    }
+    #[inline(always)]
+    fn to_of(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn from_of(a: &f64) -> Self {
+        *a
     }
     #[inline(always)]
     fn of<T: Copy>(a: &T, _: usize) -> T {
@@ -321,6 +333,14 @@ impl<const W: usize> Real for Lanes<W> {
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
         Self(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn to_of(self) -> [f64; W] {
+        self.0
+    }
+    #[inline(always)]
+    fn from_of(a: &[f64; W]) -> Self {
+        Self(*a)
     }
     #[inline(always)]
     fn of<T: Copy>(a: &[T; W], i: usize) -> T {

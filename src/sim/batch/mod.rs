@@ -5,13 +5,13 @@
 //! positions shared by the population, one row of values per lane). A million lanes of a typical
 //! population take a few hundred bytes each ([`bytes_per_lane`]).
 //!
-//! **Work** is split into chunks of [`CHUNK_LANES`] lanes, spread over threads with rayon's work
-//! stealing. Inside a chunk each lane is loaded into a [`LaneState`], run to the end of its lap by
-//! the same [`step`] function the scalar simulator uses, and stored back. The kernel is branchy
-//! scalar code (gear changes, breaker, lap status, table segments that differ per lane), which
-//! does not vectorise across lanes; running each lane to its end keeps its state in registers
-//! for the whole lap, and a lane that has finished costs nothing more — a batch whose lanes end at
-//! very different times keeps its rate.
+//! **Work** is split into chunks of [`RUN_CHUNK_LANES`] lanes, spread over threads with rayon's
+//! work stealing. Inside a chunk the SIMD kernel ([`Isa`]: AVX-512 with 8 lanes, AVX2 with 4,
+//! chosen at run time) steps W lanes together through the step's one definition
+//! ([`crate::sim::step::advance`] over a SIMD number type); a lane that ends its lap is stored
+//! back and its slot refilled from the chunk's queue, so a batch whose laps end at very different
+//! times keeps its rate. Without SIMD each lane is loaded into a [`LaneState`], run to the end of
+//! its lap by the scalar [`step`] and stored back. Every instruction set gives the same bits.
 
 mod simd;
 mod strategy;

@@ -12,7 +12,9 @@
 use super::{StateChunk, StrategyBatch};
 use crate::model::Car;
 use crate::model::plant::PlantLane;
-use crate::model::real::{Lanes, Real};
+use crate::model::real::Real;
+#[cfg(target_arch = "x86_64")]
+use crate::model::real_x86::{F64x4, F64x8};
 use crate::model::track::Track;
 use crate::sim::step::{Kernel, Lane, LaneConsts, LapStatus, State, advance};
 
@@ -111,37 +113,38 @@ pub(super) fn run_chunk(isa: Isa, sh: Shared, ch: &mut StateChunk, base: usize) 
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => {
             let simd = pulp::x86::V3::try_new().expect("AVX2 is available");
-            pulp::Simd::vectorize(simd, Chunk::<4> { sh, ch, base })
+            pulp::Simd::vectorize(simd, Chunk::<F64x4> { sh, ch, base, lanes: std::marker::PhantomData })
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => {
             let simd = pulp::x86::V4::try_new().expect("AVX-512 is available");
-            pulp::Simd::vectorize(simd, Chunk::<8> { sh, ch, base })
+            pulp::Simd::vectorize(simd, Chunk::<F64x8> { sh, ch, base, lanes: std::marker::PhantomData })
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => super::run_chunk_scalar(sh, ch, base),
     }
 }
 
-struct Chunk<'s, 'c, 'd, const W: usize> {
+struct Chunk<'s, 'c, 'd, R> {
     sh: Shared<'s>,
     ch: &'c mut StateChunk<'d>,
     base: usize,
+    lanes: std::marker::PhantomData<R>,
 }
 
-impl<const W: usize> pulp::WithSimd for Chunk<'_, '_, '_, W> {
+impl<R: Real> pulp::WithSimd for Chunk<'_, '_, '_, R> {
     type Output = u64;
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
-        run_lanes::<W>(self.sh, self.ch, self.base)
+        run_lanes::<R>(self.sh, self.ch, self.base)
     }
 }
 
 const EMPTY: usize = usize::MAX;
 
-/// The refilling loop over W slots.
+/// The refilling loop over the lanes of `R`.
 #[inline(always)]
-fn run_lanes<const W: usize>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
+fn run_lanes<R: Real>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
     let n = ch.len();
     // The queue: the chunk's running lanes in order (the others are left as they are).
     let mut cursor = 0;
@@ -161,34 +164,35 @@ fn run_lanes<const W: usize>(sh: Shared, ch: &mut StateChunk, base: usize) -> u6
     let mut idle = ch.load(first);
     idle.status = LapStatus::Finished;
     let first_lane = sh.lane(base + first);
-    let mut state = State::<Lanes<W>>::splat(&idle);
-    let mut consts = LaneConsts::<Lanes<W>>::splat(sh.car, sh.kernel, &first_lane);
-    let mut strategy = [sh.strategies.lane(base + first); W];
-    let mut slot = [EMPTY; W];
+    let mut state = State::<R>::splat(&idle);
+    let mut consts = LaneConsts::<R>::splat(sh.car, sh.kernel, &first_lane);
+    let mut strategy = R::splat_of(sh.strategies.lane(base + first));
+    let mut slot: R::Of<usize> = R::splat_of(EMPTY);
     let mut next = Some(first);
     let mut busy = 0usize;
-    for j in 0..W {
+    for j in 0..R::LANES {
         let Some(lane) = next.take().or_else(|| pop(ch)) else {
             break;
         };
         load_slot(sh, ch, base, lane, j, &mut state, &mut consts, &mut strategy);
-        slot[j] = lane;
+        *R::of_mut(&mut slot, j) = lane;
         busy += 1;
     }
     let mut steps = 0u64;
     while busy > 0 {
         advance(sh.car, sh.track, sh.kernel, &consts, &strategy, &mut state);
         steps += busy as u64;
-        for j in 0..W {
-            if slot[j] == EMPTY || state.status[j] == LapStatus::Running {
+        for j in 0..R::LANES {
+            let lane = R::of(&slot, j);
+            if lane == EMPTY || R::of(&state.status, j) == LapStatus::Running {
                 continue;
             }
-            ch.store(slot[j], &state.lane(j));
-            slot[j] = EMPTY;
+            ch.store(lane, &state.lane(j));
+            *R::of_mut(&mut slot, j) = EMPTY;
             busy -= 1;
             if let Some(lane) = pop(ch) {
                 load_slot(sh, ch, base, lane, j, &mut state, &mut consts, &mut strategy);
-                slot[j] = lane;
+                *R::of_mut(&mut slot, j) = lane;
                 busy += 1;
             }
         }
@@ -198,18 +202,17 @@ fn run_lanes<const W: usize>(sh: Shared, ch: &mut StateChunk, base: usize) -> u6
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn load_slot<'a, const W: usize>(
+fn load_slot<'a, R: Real>(
     sh: Shared<'a>,
     ch: &StateChunk,
     base: usize,
     lane: usize,
     j: usize,
-    state: &mut State<Lanes<W>>,
-    consts: &mut LaneConsts<Lanes<W>>,
-    strategy: &mut [super::LaneStrategy<'a>; W],
+    state: &mut State<R>,
+    consts: &mut LaneConsts<R>,
+    strategy: &mut R::Of<super::LaneStrategy<'a>>,
 ) {
     state.set_lane(j, &ch.load(lane));
     consts.set_lane(j, sh.car, sh.kernel, &sh.lane(base + lane));
-    strategy[j] = sh.strategies.lane(base + lane);
-    debug_assert!(<Lanes<W> as Real>::LANES == W);
+    *R::of_mut(strategy, j) = sh.strategies.lane(base + lane);
 }

@@ -300,32 +300,41 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let s = st.distance_m;
     let v = st.speed_mps;
 
-    // Lookups, lane by lane: the road, the strategy's target and cap, the pack.
-    let mut road = [zero; 4];
-    let (mut strategy_target, mut strategy_cap) = (zero, zero);
-    let (mut ocv, mut resistance) = (zero, zero);
+    // Lookups, lane by lane: the road, the strategy's target and cap, the pack. Each lane's
+    // values go to an array, loaded into a register once.
+    let zero_of = R::splat_of(0.0);
+    let mut road_of = [zero_of; 4];
+    let (mut target_of, mut cap_of, mut ocv_of, mut resistance_of) =
+        (zero_of, zero_of, zero_of, zero_of);
+    let (s_of, soc_of) = (s.to_of(), st.soc.to_of());
     for i in 0..R::LANES {
         let hints = R::of_mut(&mut st.hints, i);
-        let si = s.lane(i);
+        let si = R::of(&s_of, i);
         let (point, segment) = track.at_from(hints.track as usize, si);
         hints.track = segment as u32;
-        road[0].set_lane(i, point.elevation_m);
-        road[1].set_lane(i, point.sin_grade);
-        road[2].set_lane(i, point.cos_grade);
-        road[3].set_lane(i, point.speed_limit_mps);
+        *R::of_mut(&mut road_of[0], i) = point.elevation_m;
+        *R::of_mut(&mut road_of[1], i) = point.sin_grade;
+        *R::of_mut(&mut road_of[2], i) = point.cos_grade;
+        *R::of_mut(&mut road_of[3], i) = point.speed_limit_mps;
         let l = R::of(strategy, i);
         let (target, segment) = l.target_speed_from(hints.target as usize, si);
         hints.target = segment as u32;
-        strategy_target.set_lane(i, target);
+        *R::of_mut(&mut target_of, i) = target;
         let (cap, segment) = l.battery_current_cap_from(hints.cap as usize, si);
         hints.cap = segment as u32;
-        strategy_cap.set_lane(i, cap.unwrap_or(car.controller.battery_current_limit_a));
-        let (pack, segment) = car.battery.pack_near(hints.soc as usize, st.soc.lane(i));
+        *R::of_mut(&mut cap_of, i) = cap.unwrap_or(car.controller.battery_current_limit_a);
+        let ((ocv, r), segment) = car.battery.cell_near(hints.soc as usize, R::of(&soc_of, i));
         hints.soc = segment as u32;
-        ocv.set_lane(i, pack.ocv_v);
-        resistance.set_lane(i, pack.resistance_ohm);
+        *R::of_mut(&mut ocv_of, i) = ocv;
+        *R::of_mut(&mut resistance_of, i) = r;
     }
+    let road = road_of.map(|x| R::from_of(&x));
     let [_, sin_grade, cos_grade, envelope] = road;
+    let strategy_target = R::from_of(&target_of);
+    let strategy_cap = R::from_of(&cap_of);
+    let (ocv, resistance) = car
+        .battery
+        .pack_of((R::from_of(&ocv_of), R::from_of(&resistance_of)));
 
     // Driver: target speed, capped by the cornering envelope; PID → current demand.
     let mut target = strategy_target.min(envelope);
@@ -363,23 +372,25 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let may_shift = active & interval;
     let mut gear = st.gear;
     let mut shifts = st.shifts;
-    let shifted = R::mask_from(|i| {
+    let rpm_before_of = rpm_before.to_of();
+    let mut shifted_of: R::Of<bool> = R::splat_of(false);
+    for i in 0..R::LANES {
         if !may_shift.lane(i) {
-            return false;
+            continue;
         }
         let now = R::of(&gear, i) as usize;
         let proposed = R::of(strategy, i).propose_gear(&ShiftInput {
             gear: now,
-            motor_speed_rpm: rpm_before.lane(i),
-            distance_m: s.lane(i),
+            motor_speed_rpm: R::of(&rpm_before_of, i),
+            distance_m: R::of(&s_of, i),
         });
-        if proposed == now {
-            return false;
+        if proposed != now {
+            *R::of_mut(&mut gear, i) = proposed as u32;
+            *R::of_mut(&mut shifts, i) += 1;
+            *R::of_mut(&mut shifted_of, i) = true;
         }
-        *R::of_mut(&mut gear, i) = proposed as u32;
-        *R::of_mut(&mut shifts, i) += 1;
-        true
-    });
+    }
+    let shifted = R::mask_from(|i| R::of(&shifted_of, i));
     let last_shift = R::select(shifted, st.time_s, st.last_shift_s);
     let shift_until = R::select(
         shifted,
@@ -415,19 +426,20 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         .deliver_of(&car.motor, ocv, resistance, demand, omega, cap);
     let elec = Delivery::select(drive, &delivered, &Delivery::idle(ocv, zero));
     // The hub's freewheel passes only positive torque.
-    let torque = R::from_fn(|i| {
-        let current = elec.motor_current_a.lane(i);
+    let (current_of, rpm_of) = (elec.motor_current_a.to_of(), rpm.to_of());
+    let mut torque_of = zero_of;
+    for i in 0..R::LANES {
+        let current = R::of(&current_of, i);
         if current > 0.0 {
             let hints = R::of_mut(&mut st.hints, i);
             let hint = (hints.motor_current as usize, hints.motor_speed as usize);
-            let (torque, (a, b)) = car.motor.torque_near_nm(hint, current, rpm.lane(i));
+            let (torque, (a, b)) = car.motor.torque_near_nm(hint, current, R::of(&rpm_of, i));
             hints.motor_current = a as u32;
             hints.motor_speed = b as u32;
-            crate::model::num::max(torque, 0.0)
-        } else {
-            0.0
+            *R::of_mut(&mut torque_of, i) = crate::model::num::max(torque, 0.0);
         }
-    });
+    }
+    let torque = R::from_of(&torque_of);
     let tractive = torque * R::from_fn(|i| gears.force_per_nm[R::of(&gear, i) as usize]);
     let cutoff = active
         & (elec
