@@ -108,15 +108,17 @@ fn by_isa(c: &mut Criterion) {
         .expect("thread pool");
     let mut g = c.benchmark_group("batch by isa (1024 lanes, 1 thread)");
     g.sample_size(10);
+    let run = |isa, state: &mut StateBatch| {
+        run_batch_on(isa, &sc.car, &sc.track, &k, &strategies, &params, state)
+    };
     for isa in Isa::all_available() {
         let mut probe = StateBatch::start(&sc.car, &strategies, |_| sc.start);
-        let steps = run_batch_on(isa, &sc.car, &sc.track, &k, &strategies, &params, &mut probe);
-        g.throughput(Throughput::Elements(steps));
+        g.throughput(Throughput::Elements(run(isa, &mut probe)));
         g.bench_function(isa.as_str(), |b| {
             b.iter(|| {
                 pool.install(|| {
                     let mut state = StateBatch::start(&sc.car, &strategies, |_| sc.start);
-                    run_batch_on(isa, &sc.car, &sc.track, &k, &strategies, &params, &mut state)
+                    run(isa, &mut state)
                 })
             })
         });

@@ -4,9 +4,9 @@
 mod common;
 
 use evlap::model::breaker::BreakerState;
+use evlap::model::plant::Plant;
 use evlap::model::shift::SectionRule;
 use evlap::model::vehicle::VehicleParams;
-use evlap::model::plant::Plant;
 use evlap::sim::batch::{
     Isa, Knots, LaneValues, ParamBatch, StateBatch, StrategyBatch, run_batch, run_batch_on,
 };

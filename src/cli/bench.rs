@@ -221,13 +221,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let mut state = StateBatch::start(&sc.car, strategies, |i| starts[i]);
                 let t0 = Instant::now();
                 let s = run_batch_on(
-                    isa,
-                    &sc.car,
-                    &sc.track,
-                    &kernel,
-                    strategies,
-                    params,
-                    &mut state,
+                    isa, &sc.car, &sc.track, &kernel, strategies, params, &mut state,
                 );
                 (s, t0.elapsed().as_secs_f64())
             });

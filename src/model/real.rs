@@ -316,7 +316,9 @@ impl<const W: usize> Real for Lanes<W> {
     }
     #[inline(always)]
     fn select(m: LaneMask<W>, a: Self, b: Self) -> Self {
-        Self(std::array::from_fn(|i| if m.0[i] { a.0[i] } else { b.0[i] }))
+        Self(std::array::from_fn(
+            |i| if m.0[i] { a.0[i] } else { b.0[i] },
+        ))
     }
     #[inline(always)]
     fn max_num(self, o: Self) -> Self {
@@ -365,7 +367,8 @@ mod tests {
         let xs = [0.1, -2.5, 3.0e-300, 7.0, f64::INFINITY, -0.0, 1e17, 0.3];
         let ys = [0.7, 1.5, -1.0, 7.0, 2.0, 0.0, 3.0, f64::NAN];
         let (a, b) = (Lanes(xs), Lanes(ys));
-        let ops: [(Lanes<8>, fn(f64, f64) -> f64); 6] = [
+        type Op = fn(f64, f64) -> f64;
+        let ops: [(Lanes<8>, Op); 6] = [
             (a + b, |x, y| x + y),
             (a - b, |x, y| x - y),
             (a * b, |x, y| x * y),

@@ -171,11 +171,7 @@ pub fn acceleration_of<R: Real>(
     let zero = R::splat(0.0);
     let net = tractive_n - aero_n - grade_n - rolling_n - brake_n;
     // At rest: rolling resistance and brakes are static and can only hold the car.
-    R::select(
-        speed_mps.gt(zero) | net.gt(zero),
-        net * inv_m_eff_kg,
-        zero,
-    )
+    R::select(speed_mps.gt(zero) | net.gt(zero), net * inv_m_eff_kg, zero)
 }
 
 /// One step of the constant-acceleration integrator: the forces are held over the step, so

@@ -36,9 +36,9 @@ use crate::sim::step::{
 /// Lanes per unit of parallel work when the lanes' states are set up.
 pub const CHUNK_LANES: usize = 8;
 
-/// Lanes per unit of parallel work of a run: enough for the SIMD slots to be refilled many
-/// times (a chunk does not wait for its slowest lane with empty slots), few enough that two
-/// threads share a few thousand lanes evenly.
+/// Most lanes per unit of parallel work of a run: enough for the SIMD slots to be refilled many
+/// times (a chunk does not wait for its slowest lane with empty slots). A small batch (a swarm's
+/// generation) is cut finer, into about four chunks per thread, so that every thread has work.
 pub const RUN_CHUNK_LANES: usize = 128;
 
 /// Why a batch could not be assembled.
@@ -437,11 +437,14 @@ pub fn run_batch_on(
         strategies,
         params,
     };
+    let w = isa.lanes();
+    let per_thread = state.len() / (4 * rayon::current_num_threads());
+    let size = per_thread.clamp(w, RUN_CHUNK_LANES.max(w)).div_ceil(w) * w;
     state
-        .chunks_mut(RUN_CHUNK_LANES)
+        .chunks_mut(size)
         .into_par_iter()
         .enumerate()
-        .map(|(c, mut ch)| simd::run_chunk(isa, sh, &mut ch, c * RUN_CHUNK_LANES))
+        .map(|(c, mut ch)| simd::run_chunk(isa, sh, &mut ch, c * size))
         .sum()
 }
 

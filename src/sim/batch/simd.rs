@@ -108,17 +108,44 @@ impl Shared<'_> {
 /// Runs every lane of the chunk `ch` (batch lanes `base..base + ch.len()`) to the end of its lap
 /// on `isa` (which must be available); returns the steps simulated.
 pub(super) fn run_chunk(isa: Isa, sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
+    // A chunk of a few lanes fills too little of a register to gain from it.
+    let running = ch
+        .status
+        .iter()
+        .filter(|&&s| s == LapStatus::Running)
+        .count();
+    let isa = if 4 * running <= isa.lanes() {
+        Isa::Scalar
+    } else {
+        isa
+    };
     match isa {
         Isa::Scalar => super::run_chunk_scalar(sh, ch, base),
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => {
             let simd = pulp::x86::V3::try_new().expect("AVX2 is available");
-            pulp::Simd::vectorize(simd, Chunk::<F64x4> { sh, ch, base, lanes: std::marker::PhantomData })
+            pulp::Simd::vectorize(
+                simd,
+                Chunk::<F64x4> {
+                    sh,
+                    ch,
+                    base,
+                    lanes: std::marker::PhantomData,
+                },
+            )
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => {
             let simd = pulp::x86::V4::try_new().expect("AVX-512 is available");
-            pulp::Simd::vectorize(simd, Chunk::<F64x8> { sh, ch, base, lanes: std::marker::PhantomData })
+            pulp::Simd::vectorize(
+                simd,
+                Chunk::<F64x8> {
+                    sh,
+                    ch,
+                    base,
+                    lanes: std::marker::PhantomData,
+                },
+            )
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => super::run_chunk_scalar(sh, ch, base),
@@ -170,31 +197,65 @@ fn run_lanes<R: Real>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
     let mut slot: R::Of<usize> = R::splat_of(EMPTY);
     let mut next = Some(first);
     let mut busy = 0usize;
-    for j in 0..R::LANES {
-        let Some(lane) = next.take().or_else(|| pop(ch)) else {
-            break;
-        };
-        load_slot(sh, ch, base, lane, j, &mut state, &mut consts, &mut strategy);
-        *R::of_mut(&mut slot, j) = lane;
-        busy += 1;
-    }
     let mut steps = 0u64;
-    while busy > 0 {
+    loop {
+        for j in 0..R::LANES {
+            if R::of(&slot, j) != EMPTY {
+                continue;
+            }
+            let Some(lane) = next.take().or_else(|| pop(ch)) else {
+                break;
+            };
+            load_slot(
+                sh,
+                ch,
+                base,
+                lane,
+                j,
+                &mut state,
+                &mut consts,
+                &mut strategy,
+            );
+            *R::of_mut(&mut slot, j) = lane;
+            busy += 1;
+        }
+        if busy == 0 {
+            break;
+        }
         advance(sh.car, sh.track, sh.kernel, &consts, &strategy, &mut state);
         steps += busy as u64;
         for j in 0..R::LANES {
             let lane = R::of(&slot, j);
-            if lane == EMPTY || R::of(&state.status, j) == LapStatus::Running {
-                continue;
+            if lane != EMPTY && R::of(&state.status, j) != LapStatus::Running {
+                ch.store(lane, &state.lane(j));
+                *R::of_mut(&mut slot, j) = EMPTY;
+                busy -= 1;
             }
-            ch.store(lane, &state.lane(j));
-            *R::of_mut(&mut slot, j) = EMPTY;
-            busy -= 1;
-            if let Some(lane) = pop(ch) {
-                load_slot(sh, ch, base, lane, j, &mut state, &mut consts, &mut strategy);
-                *R::of_mut(&mut slot, j) = lane;
-                busy += 1;
+        }
+        // The queue is empty and only a few slots are busy: a step of the whole register would
+        // cost more than the scalar steps of those lanes, so they finish on the scalar path
+        // (the same bits).
+        if busy > 0 && 4 * busy <= R::LANES && next.is_none() {
+            // Peek: a lane taken from the queue waits in `next` for the next refill.
+            next = pop(ch);
+        }
+        if busy > 0 && 4 * busy <= R::LANES && next.is_none() {
+            for j in (0..R::LANES).filter(|&j| R::of(&slot, j) != EMPTY) {
+                let lane = R::of(&slot, j);
+                let mut st = state.lane(j);
+                let strategy = sh.strategies.lane(base + lane);
+                let k = sh.kernel;
+                steps += super::run_to_end(
+                    sh.car,
+                    sh.track,
+                    k,
+                    &sh.lane(base + lane),
+                    &strategy,
+                    &mut st,
+                );
+                ch.store(lane, &st);
             }
+            break;
         }
     }
     steps

@@ -16,9 +16,7 @@ use crate::model::motor::RPM_TO_RAD_PER_S;
 use crate::model::real::{Mask, Real};
 use crate::model::shift::ShiftInput;
 use crate::model::track::Track;
-use crate::model::vehicle::{
-    acceleration_of, integrate_of, road_load_of, time_to_cover_of,
-};
+use crate::model::vehicle::{acceleration_of, integrate_of, road_load_of, time_to_cover_of};
 
 /// Below this, A, a lagged demand whose driver has released it is zero (robust lanes only).
 const LAG_RELEASED_A: f64 = 1e-3;
@@ -208,10 +206,25 @@ impl<R: Real> State<R> {
             ($($f:ident),*) => { $(self.$f = R::select(m, one.$f, self.$f);)* };
         }
         real!(
-            time_s, distance_m, speed_mps, soc, breaker_fast, breaker_slow, estimate_fast,
-            estimate_slow, lagged_demand_a, pid_integral_m, pid_prev_speed_mps, last_shift_s,
-            shift_until_s, still_s, battery_energy_j, charge_c, max_battery_current_a,
-            max_breaker_heat, min_battery_voltage_v
+            time_s,
+            distance_m,
+            speed_mps,
+            soc,
+            breaker_fast,
+            breaker_slow,
+            estimate_fast,
+            estimate_slow,
+            lagged_demand_a,
+            pid_integral_m,
+            pid_prev_speed_mps,
+            last_shift_s,
+            shift_until_s,
+            still_s,
+            battery_energy_j,
+            charge_c,
+            max_battery_current_a,
+            max_breaker_heat,
+            min_battery_voltage_v
         );
         self.breaker_open = (m & one.breaker_open) | (!m & self.breaker_open);
         self.held_back = (m & one.held_back) | (!m & self.held_back);
@@ -364,9 +377,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
 
     // Gear: the policy proposes, the timing rules dispose.
     let gears = &car.gears;
-    let rpm_in = |gear: &R::Of<u32>| {
-        v * R::from_fn(|i| gears.rpm_per_mps[R::of(gear, i) as usize])
-    };
+    let rpm_in = |gear: &R::Of<u32>| v * R::from_fn(|i| gears.rpm_per_mps[R::of(gear, i) as usize]);
     let rpm_before = rpm_in(&st.gear);
     let interval = (st.time_s - st.last_shift_s).ge(R::splat(car.shift_timing.min_interval_s));
     let may_shift = active & interval;
@@ -534,12 +545,24 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         }
     }
     let (mut fast, mut slow) = (st.breaker_fast, st.breaker_slow);
-    let heat = heat_of(lane.fast_share, &mut fast, &mut slow, string_current, &real_decay);
+    let heat = heat_of(
+        lane.fast_share,
+        &mut fast,
+        &mut slow,
+        string_current,
+        &real_decay,
+    );
     st.breaker_fast = R::select(ok, fast, st.breaker_fast);
     st.breaker_slow = R::select(ok, slow, st.breaker_slow);
     let (mut fast, mut slow) = (st.estimate_fast, st.estimate_slow);
     let nominal_share = R::splat(car.breaker.fast_share);
-    heat_of(nominal_share, &mut fast, &mut slow, string_current, &nominal_decay);
+    heat_of(
+        nominal_share,
+        &mut fast,
+        &mut slow,
+        string_current,
+        &nominal_decay,
+    );
     let plant_ok = ok & lane.plant;
     st.estimate_fast = R::select(plant_ok, fast, st.estimate_fast);
     st.estimate_slow = R::select(plant_ok, slow, st.estimate_slow);
@@ -547,10 +570,8 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let open = st.breaker_open;
     let trip = ok & !open & heat.ge(R::splat(1.0));
     let resets = car.breaker.on_trip == TripAction::Reset;
-    let reset = ok
-        & open
-        & R::Mask::splat(resets)
-        & heat.lt(R::splat(car.breaker.reset_heat_fraction));
+    let reset =
+        ok & open & R::Mask::splat(resets) & heat.lt(R::splat(car.breaker.reset_heat_fraction));
     st.breaker_open = trip | (open & !reset);
     let ends = R::Mask::splat(car.breaker.on_trip == TripAction::End);
 
