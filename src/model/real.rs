@@ -378,7 +378,18 @@ mod tests {
         ];
         for (got, f) in ops {
             for i in 0..8 {
-                assert_eq!(got.0[i].to_bits(), f(xs[i], ys[i]).to_bits(), "lane {i}");
+                let want = f(std::hint::black_box(xs[i]), std::hint::black_box(ys[i]));
+                // A NaN's sign may differ between a constant folded at compile time and the
+                // hardware's default NaN; the kernel lets no NaN out (NumericalFailure).
+                if want.is_nan() {
+                    assert!(got.0[i].is_nan(), "lane {i}");
+                } else if want == 0.0 && xs[i] == 0.0 && ys[i] == 0.0 {
+                    // `f64::max(-0.0, 0.0)` may be either zero (its lowering decides; the
+                    // kernel's two `max_num`s never see a ±0 tie, docs/simd.md).
+                    assert_eq!(got.0[i], 0.0, "lane {i}");
+                } else {
+                    assert_eq!(got.0[i].to_bits(), want.to_bits(), "lane {i}");
+                }
             }
         }
         let m = a.lt(b);
