@@ -5,16 +5,18 @@
 //! positions shared by the population, one row of values per lane). A million lanes of a typical
 //! population take a few hundred bytes each ([`bytes_per_lane`]).
 //!
-//! **Work** is split into chunks of [`CHUNK_LANES`] lanes, spread over threads with rayon's work
-//! stealing. Inside a chunk each lane is loaded into a [`LaneState`], run to the end of its lap by
-//! the same [`step`] function the scalar simulator uses, and stored back. The kernel is branchy
-//! scalar code (gear changes, breaker, lap status, table segments that differ per lane), which
-//! does not vectorise across lanes; running each lane to its end keeps its state in registers
-//! for the whole lap, and a lane that has finished costs nothing more — a batch whose lanes end at
-//! very different times keeps its rate.
+//! **Work** is split into chunks of [`RUN_CHUNK_LANES`] lanes, spread over threads with rayon's
+//! work stealing. Inside a chunk the SIMD kernel ([`Isa`]: AVX-512 with 8 lanes, AVX2 with 4,
+//! chosen at run time) steps W lanes together through the step's one definition
+//! ([`crate::sim::step::advance`] over a SIMD number type); a lane that ends its lap is stored
+//! back and its slot refilled from the chunk's queue, so a batch whose laps end at very different
+//! times keeps its rate. Without SIMD each lane is loaded into a [`LaneState`], run to the end of
+//! its lap by the scalar [`step`] and stored back. Every instruction set gives the same bits.
 
+mod simd;
 mod strategy;
 
+pub use simd::Isa;
 pub use strategy::{Knots, LaneStrategy, LaneValues, StrategyBatch};
 
 use rayon::prelude::*;
@@ -22,7 +24,7 @@ use rayon::prelude::*;
 use crate::model::Car;
 use crate::model::breaker::BreakerState;
 use crate::model::driver::PidState;
-use crate::model::plant::{Plant, PlantLane};
+use crate::model::plant::Plant;
 use crate::model::table::TableError;
 use crate::model::track::Track;
 use crate::model::vehicle::VehicleParams;
@@ -31,8 +33,13 @@ use crate::sim::step::{
     Hints, Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, Totals, step,
 };
 
-/// Lanes per unit of parallel work.
+/// Lanes per unit of parallel work when the lanes' states are set up.
 pub const CHUNK_LANES: usize = 8;
+
+/// Most lanes per unit of parallel work of a run: enough for the SIMD slots to be refilled many
+/// times (a chunk does not wait for its slowest lane with empty slots). A small batch (a swarm's
+/// generation) is cut finer, into about four chunks per thread, so that every thread has work.
+pub const RUN_CHUNK_LANES: usize = 128;
 
 /// Why a batch could not be assembled.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -392,9 +399,23 @@ pub fn run_to_end<L: LapStrategy>(
     steps
 }
 
-/// Runs every lane of `state` to the end of its lap, in parallel on the current rayon pool.
-/// Returns the number of steps simulated.
+/// Runs every lane of `state` to the end of its lap, in parallel on the current rayon pool, on
+/// the best instruction set of this CPU ([`Isa::best`]). Returns the number of steps simulated.
 pub fn run_batch(
+    car: &Car,
+    track: &Track,
+    kernel: &Kernel,
+    strategies: &StrategyBatch,
+    params: &ParamBatch,
+    state: &mut StateBatch,
+) -> u64 {
+    run_batch_on(Isa::best(), car, track, kernel, strategies, params, state)
+}
+
+/// [`run_batch`] on the instruction set `isa` (the scalar path where this CPU lacks it). Every
+/// instruction set gives the same bits.
+pub fn run_batch_on(
+    isa: Isa,
     car: &Car,
     track: &Track,
     kernel: &Kernel,
@@ -408,24 +429,37 @@ pub fn run_batch(
         params.plant.is_empty() || params.plant.len() == state.len(),
         "no plant or one per lane"
     );
+    let isa = if isa.available() { isa } else { Isa::Scalar };
+    let sh = simd::Shared {
+        car,
+        track,
+        kernel,
+        strategies,
+        params,
+    };
+    let w = isa.lanes();
+    let per_thread = state.len() / (4 * rayon::current_num_threads());
+    let size = per_thread.clamp(w, RUN_CHUNK_LANES.max(w)).div_ceil(w) * w;
     state
-        .chunks_mut(CHUNK_LANES)
+        .chunks_mut(size)
         .into_par_iter()
         .enumerate()
-        .map(|(c, mut ch)| {
-            let mut steps = 0;
-            for j in 0..ch.len() {
-                let i = c * CHUNK_LANES + j;
-                let mut lane = Lane::new(car, &params.get(i));
-                lane.plant = params.plant.get(i).map(|p| PlantLane::new(p, kernel.dt_s));
-                let strategy = strategies.lane(i);
-                let mut st = ch.load(j);
-                steps += run_to_end(car, track, kernel, &lane, &strategy, &mut st);
-                ch.store(j, &st);
-            }
-            steps
-        })
+        .map(|(c, mut ch)| simd::run_chunk(isa, sh, &mut ch, c * size))
         .sum()
+}
+
+/// The scalar path of a chunk: each lane loaded, run to its end by the scalar step, stored.
+fn run_chunk_scalar(sh: simd::Shared, ch: &mut StateChunk, base: usize) -> u64 {
+    let mut steps = 0;
+    for j in 0..ch.len() {
+        let i = base + j;
+        let lane = sh.lane(i);
+        let strategy = sh.strategies.lane(i);
+        let mut st = ch.load(j);
+        steps += run_to_end(sh.car, sh.track, sh.kernel, &lane, &strategy, &mut st);
+        ch.store(j, &st);
+    }
+    steps
 }
 
 /// Bytes per lane of a batch: state, parameters, strategy and summary.
