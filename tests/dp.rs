@@ -4,36 +4,13 @@
 mod common;
 
 use evlap::model::Car;
-use evlap::model::motor::RPM_TO_RAD_PER_S;
 use evlap::model::profile::Profile;
 use evlap::model::track::Track;
 use evlap::opt::dp::export::{ExportSettings, to_strategy};
 use evlap::opt::dp::{DpSettings, solve_lap};
 use evlap::sim::race::run_race;
 
-/// The kv40 car with a pack so large that its SOC (and so its voltage) stays at the start's.
-fn stiff_pack_car() -> Car {
-    let mut car = common::shipped("kv40-race.toml").car;
-    car.params.cell_capacity_ah = 1e5;
-    car
-}
-
-/// The best gear's wheel force at full demand under a 5 A cap at speed `v`, SOC 1, N.
-fn full_force_n(car: &Car, v: f64) -> f64 {
-    let pack = car.battery.pack_at(1.0);
-    let cap = car.controller.cap_for_voltage_a(&pack, 5.0);
-    (0..car.gears.rpm_per_mps.len())
-        .map(|g| {
-            let rpm = v * car.gears.rpm_per_mps[g];
-            let demand = car.controller.motor_current_rating_a;
-            let e = car
-                .controller
-                .deliver(&car.motor, &pack, demand, rpm * RPM_TO_RAD_PER_S, cap);
-            let torque = car.motor.torque_nm(e.motor_current_a, rpm).max(0.0);
-            torque * car.gears.force_per_nm[g]
-        })
-        .fold(0.0, f64::max)
-}
+use common::{full_force_n, stiff_pack_car};
 
 /// The closed form: the speed at which the best full force balances the road load on a grade of
 /// sine `sin`, by bisection.
