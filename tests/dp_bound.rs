@@ -225,3 +225,18 @@ fn bound_prints_the_battery_bound_and_the_best_of_the_bounds() {
     assert!(out.contains("battery-aware bound"), "{out}");
     assert!(out.contains("reported bound (the best of these)"), "{out}");
 }
+
+#[test]
+fn a_car_that_cannot_count_has_no_battery_bound_and_no_panic() {
+    // The paper's car needs ≈ 222 Wh for three attacks on a ≈ 96 Wh pack: the battery-aware
+    // bound has no race to bound (this used to panic in `evlap bound --rules` and `optimise`).
+    let (code, _, err) = common::evlap(&[
+        "bound",
+        "scenarios/ene1-suzuka.toml",
+        "--rules",
+        "--grid-m",
+        "20",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("battery-aware bound: none"), "{err}");
+}

@@ -152,12 +152,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None
     } else {
         use evlap::opt::dp::bound::{BatteryBoundSettings, battery_bound};
-        Some(battery_bound(
-            &sc.car,
-            &sc.track,
-            &s,
-            &BatteryBoundSettings::default(),
-        )?)
+        // A car that cannot count at all has no battery-aware bound; the convex one says why.
+        match battery_bound(&sc.car, &sc.track, &s, &BatteryBoundSettings::default()) {
+            Ok(b) => Some(b),
+            Err(evlap::opt::bound::BoundError::Car(why)) => {
+                eprintln!("battery-aware bound: none ({why})");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        }
     };
     let reported_bound_s = [
         r.solution.as_ref().map(|x| x.total_time_s),

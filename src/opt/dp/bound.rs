@@ -439,9 +439,17 @@ pub fn battery_bound(
     solves += 1;
     let soc_held_s = attacks as f64 * held.time_s;
     // No time cap: the floors of the road work alone hold for every race.
+    // Without floors even then, no race can count: its road work alone needs more charge than
+    // the pack holds above the reserve (the paper's car on three attacks).
     let free = setup
         .floors(&vec![held; attacks], f64::INFINITY)
-        .expect("an uncapped race is always feasible");
+        .ok_or_else(|| {
+            BoundError::Car(
+                "no race counts: its road work alone needs more charge than the pack holds \
+                 above the reserve SOC"
+                    .into(),
+            )
+        })?;
     let base = setup.ceilings(&free)?;
     solves += attacks;
     let uncapped_s: f64 = base.iter().map(|c| c.time_s).sum();
