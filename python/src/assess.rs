@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use evlap::io::InputError;
 use evlap::opt::assess::{
-    Assessment, Robust, SampleRow, assess as assess_plan, failure_mode, sample_cars,
+    ASSESS_CHUNK_CARS, Assessment, Robust, SampleRow, assess as assess_plan, failure_mode,
+    sample_cars,
 };
 use evlap::opt::robust;
 use evlap::opt::search::SearchSettings;
@@ -18,9 +19,6 @@ use pyo3::types::PyDict;
 
 use crate::search::{Callbacks, check_population, problem_space, race_problem};
 use crate::{Scenario, input_error};
-
-/// Cars raced per batch, as `evlap assess`.
-const CHUNK: usize = 1000;
 
 /// The scenario's `[uncertainty]`, or a `ScenarioError` naming the table.
 fn uncertainty(
@@ -60,7 +58,7 @@ fn race_cars(
         seed,
         first,
         count,
-        CHUNK,
+        ASSESS_CHUNK_CARS,
         &|_| {},
     )
 }

@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use evlap::io::results::{CsvText, create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::load_strategy;
 use evlap::io::{InputError, Scenario};
-use evlap::opt::assess::{Assessment, SampleRow, assess, failure_mode};
+use evlap::opt::assess::{ASSESS_CHUNK_CARS, Assessment, SampleRow, assess, failure_mode};
 use evlap::plot::assess::{AssessPlot, plot_assessment};
 use evlap::plot::picture_path;
 
@@ -85,7 +85,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.seed,
         0,
         a.samples,
-        1000,
+        ASSESS_CHUNK_CARS,
         &|done| bar.set_position(done as u64),
     )?;
     bar.finish_and_clear();

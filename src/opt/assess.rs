@@ -26,6 +26,9 @@ pub const OUT_OF_SAMPLE_INDEX: u64 = 1 << 40;
 /// Cars each plan is assessed on out of sample after a robust search.
 pub const OUT_OF_SAMPLE_CARS: usize = 2000;
 
+/// Cars raced per batch by [`assess`]'s callers (`evlap assess`, the robust search, Python).
+pub const ASSESS_CHUNK_CARS: usize = 1000;
+
 /// The speed and cap scales of the deterministic optimum that seed the robust search (the
 /// optimum itself, then a little slower and gentler on the breaker).
 pub const ROBUST_SEED_SCALES: [(f64, f64); 4] =

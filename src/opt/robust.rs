@@ -6,16 +6,15 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::assess::{Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess, robust_seeds};
+use super::assess::{
+    ASSESS_CHUNK_CARS, Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess, robust_seeds,
+};
 use super::evaluator::Evaluator;
 use super::objective::RaceProblem;
 use super::search::{SearchResult, SearchSettings, search_with};
 use super::strategy::RaceStrategy;
 use crate::model::uncertainty::Uncertainty;
 use crate::sim::batch::BatchError;
-
-/// Cars raced per batch when a plan is assessed out of sample (as `evlap assess`).
-const CHUNK: usize = 1000;
 
 /// One plan's out-of-sample figures (`summary.json`'s `robust.deterministic` and
 /// `robust.robust`).
@@ -140,7 +139,7 @@ pub fn robust_search(
             seed,
             OUT_OF_SAMPLE_INDEX,
             out_of_sample,
-            CHUNK,
+            ASSESS_CHUNK_CARS,
             &|_| {},
         )?;
         let nominal = crate::sim::race::run_race(
