@@ -219,11 +219,7 @@ pub fn robust_search(
             out_of_sample,
         )
         .map_err(|e| e.to_string())?;
-        let log = &found.result.log;
-        let best = log
-            .best
-            .as_ref()
-            .ok_or("the robust search evaluated nothing")?;
+        let (log, best) = (&found.result.log, &found.best);
         let note = format!(
             "evlap (Python) optimise --robust --finish-prob {finish_prob} --samples {samples} \
              --seed {seed} on {}",

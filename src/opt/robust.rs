@@ -10,7 +10,7 @@ use super::assess::{
     ASSESS_CHUNK_CARS, Assessment, OUT_OF_SAMPLE_INDEX, Robust, assess, robust_seeds,
 };
 use super::evaluator::Evaluator;
-use super::objective::RaceProblem;
+use super::objective::{Best, RaceProblem};
 use super::search::{SearchResult, SearchSettings, search_with};
 use super::strategy::RaceStrategy;
 use crate::model::uncertainty::Uncertainty;
@@ -79,7 +79,9 @@ pub struct RobustOutcome {
     pub result: SearchResult,
     /// The search's wall time, s, with that of the sessions it resumed (not the assessments).
     pub search_s: f64,
-    /// The robust plan.
+    /// The search's best candidate (the log's; a search that evaluated nothing is an error).
+    pub best: Best,
+    /// The robust plan (`best` decoded).
     pub plan: RaceStrategy,
     /// The deterministic optimum, out of sample.
     pub deterministic: PlanFigures,
@@ -125,7 +127,7 @@ pub fn robust_search(
     let t0 = std::time::Instant::now();
     let result = search_with(&problem, &seeds, settings, evaluator).map_err(RobustError::Search)?;
     let search_s = result.log.elapsed_before_s + t0.elapsed().as_secs_f64();
-    let best = result.log.best.as_ref().ok_or(RobustError::Empty)?;
+    let best = result.log.best.clone().ok_or(RobustError::Empty)?;
     let plan = problem.space.decode(&best.x);
     let p = &problem;
     let figures = |s: &RaceStrategy| -> Result<(Assessment, PlanFigures), BatchError> {
@@ -161,6 +163,7 @@ pub fn robust_search(
         watch: watch(&rob_a, 2),
         result,
         search_s,
+        best,
         plan,
         deterministic,
         robust,
