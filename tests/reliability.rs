@@ -300,3 +300,33 @@ fn a_negative_gap_is_a_range_error() {
         assert!(first.contains(n), "{n:?} not in {first:?}");
     }
 }
+
+/// Issue 24's problem P switches the breaker off with a trip multiple of 100 (the datasheets'
+/// band is 1.01–1.45): the loader takes it, and refuses a multiple above its range by name.
+#[test]
+fn a_trip_multiple_of_100_switches_the_breaker_off_and_10000_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = common::shipped_text_absolute("kv40-race.toml");
+    let with = |k: &str| {
+        base.replace(
+            "ultimate_trip_multiple = 1.2",
+            &format!("ultimate_trip_multiple = {k}"),
+        )
+    };
+    let p = dir.path().join("p.toml");
+    std::fs::write(&p, with("100")).unwrap();
+    let (code, _, err) = evlap(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::write(&p, with("10000")).unwrap();
+    let (code, _, err) = evlap(&["check", p.to_str().unwrap()]);
+    one_line_bad_input(
+        code,
+        &err,
+        &[
+            "p.toml",
+            "breaker.ultimate_trip_multiple",
+            "[1, 1000]",
+            "10000",
+        ],
+    );
+}

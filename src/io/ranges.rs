@@ -139,7 +139,7 @@ pub const ENE1: &[Range] = &[
     cl("battery.initial_soc", 0.0, 1.0, ""),
     cl("battery.cutoff_voltage_v", 0.0, 1e5, "V"),
     cl("breaker.rated_current_a", 1e-3, 1e4, "A"),
-    cl("breaker.ultimate_trip_multiple", 1.0, 10.0, ""),
+    cl("breaker.ultimate_trip_multiple", 1.0, 1000.0, ""),
     cl("breaker.fast_share", 0.0, 1.0, ""),
     cl("breaker.fast_time_constant_s", 1e-3, 1e5, "s"),
     cl("breaker.slow_time_constant_s", 1e-3, 1e5, "s"),
@@ -302,5 +302,40 @@ mod tests {
         assert!(!dt.contains(1e-300) && !dt.contains(f64::NAN) && !dt.contains(1.5));
         let m = lookup(ENE1, "vehicle.mass_kg").unwrap();
         assert!(!m.contains(1e308) && !m.contains(f64::INFINITY));
+    }
+
+    /// `docs/validation.md` lists every range of the three tables as this code has it: its
+    /// row `| `field` | [min, max] | unit |` exists once, with the same ends, the same open or
+    /// closed lower end and the same unit.
+    #[test]
+    fn the_docs_list_the_same_ranges() {
+        let doc = include_str!("../../docs/validation.md");
+        for r in ENE1.iter().chain(L7).chain(STRATEGY) {
+            let key = format!("| `{}` |", r.field);
+            let rows: Vec<&str> = doc.lines().filter(|l| l.starts_with(&key)).collect();
+            assert!(
+                !rows.is_empty(),
+                "{} has no row in docs/validation.md",
+                r.field
+            );
+            let matches = |row: &str| {
+                let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+                let (interval, unit) = (cells[2], cells[3]);
+                let open = interval.starts_with('(');
+                let ends: Vec<f64> = interval
+                    .trim_matches(|c| matches!(c, '(' | '[' | ']'))
+                    .split(',')
+                    .map(|x| x.trim().parse().expect("a number"))
+                    .collect();
+                open == r.min_open && ends == [r.min, r.max] && unit == r.unit
+            };
+            // A field of both scenario kinds (e.g. `sim.dt_s`) has a row under each.
+            assert!(
+                rows.iter().any(|row| matches(row)),
+                "docs/validation.md lists {} as {rows:?}, the code as {}",
+                r.field,
+                r.interval()
+            );
+        }
     }
 }
