@@ -149,13 +149,21 @@ impl Track {
     }
 
     /// Position wrapped onto the lap, m.
-    #[inline]
+    #[inline(always)]
     pub fn wrap(&self, distance_m: f64) -> f64 {
         if distance_m >= 0.0 && distance_m < self.length_m {
             distance_m
         } else {
-            distance_m.rem_euclid(self.length_m)
+            self.wrap_cold(distance_m)
         }
+    }
+
+    /// The remainder behind [`Track::wrap`], out of line: inlined, LLVM would compute it (a
+    /// call to `fmod`) on every step and select, although a car on its lap never needs it.
+    #[cold]
+    #[inline(never)]
+    fn wrap_cold(&self, distance_m: f64) -> f64 {
+        distance_m.rem_euclid(self.length_m)
     }
 
     /// The road at `distance_m` (wrapped onto the lap).
@@ -168,7 +176,7 @@ impl Track {
     /// The road at `distance_m`, searching from profile segment `hint` (the segment of the
     /// previous query): O(1) for a car moving along the lap. Returns the segment found, to pass
     /// as the next hint.
-    #[inline]
+    #[inline(always)]
     pub fn at_from(&self, hint: usize, distance_m: f64) -> (TrackPoint, usize) {
         let (i, t) = self
             .elevation
@@ -177,7 +185,7 @@ impl Track {
         (self.point(i, t), i)
     }
 
-    #[inline]
+    #[inline(always)]
     fn point(&self, i: usize, t: f64) -> TrackPoint {
         // The envelope shares the profile's nodes: one lookup serves both.
         let speed_limit_mps = match &self.corner_limit {

@@ -1,7 +1,8 @@
 //! The scalar reference simulator: one lap, with a full trace.
 
 use super::step::{
-    Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, StepReport, Totals, step,
+    Kernel, Lane, LaneConsts, LaneState, LapStart, LapStatus, LapStrategy, StepReport, Totals,
+    step_with,
 };
 use crate::model::Car;
 use crate::model::track::Track;
@@ -231,7 +232,7 @@ pub fn run_lap<L: LapStrategy>(
     strategy: &L,
     start: &LapStart,
 ) -> LapRun {
-    let lane = Lane::new(car, params);
+    let consts = LaneConsts::splat(car, kernel, &Lane::new(car, params));
     let mut st = LaneState::start(car, strategy, start);
     let mut trace = Trace::default();
     let mut breakdown = EnergyBreakdown::default();
@@ -240,7 +241,7 @@ pub fn run_lap<L: LapStrategy>(
     while st.status == LapStatus::Running {
         let before = st;
         let heat = car.breaker.heat_fraction(&st.breaker);
-        let r = step(car, track, kernel, &lane, strategy, &mut st);
+        let r = step_with(car, track, kernel, &consts, strategy, &mut st);
         if st.status == LapStatus::NumericalFailure {
             // The step changed nothing and its report may not be finite: not a row.
             break;

@@ -13,5 +13,5 @@ pub use lap::{EnergyBreakdown, LapRun, LapSummary, Trace, lap_summary, run_lap};
 pub use plan::{AttackPlan, KnotProfile, RaceStrategy};
 pub use step::{
     Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, SimSettings, StepReport, Strategy,
-    Totals, step,
+    Totals, step, step_with,
 };

@@ -30,7 +30,8 @@ use crate::model::track::Track;
 use crate::model::vehicle::VehicleParams;
 use crate::sim::lap::LapSummary;
 use crate::sim::step::{
-    Hints, Kernel, Lane, LaneState, LapStart, LapStatus, LapStrategy, Totals, step,
+    Hints, Kernel, Lane, LaneConsts, LaneState, LapStart, LapStatus, LapStrategy, State, Totals,
+    advance,
 };
 
 /// Lanes per unit of parallel work when the lanes' states are set up.
@@ -389,13 +390,15 @@ pub fn run_to_end<L: LapStrategy>(
     strategy: &L,
     st: &mut LaneState,
 ) -> u64 {
+    // The lane's constants once, and its state in the kernel's form for the whole lap.
+    let consts = LaneConsts::<f64>::splat(car, k, lane);
+    let mut state = State::<f64>::splat(st);
     let mut steps = 0;
-    let mut local = *st;
-    while local.status == LapStatus::Running {
-        step(car, track, k, lane, strategy, &mut local);
+    while state.status == LapStatus::Running {
+        advance::<f64, &L>(car, track, k, &consts, &strategy, &mut state);
         steps += 1;
     }
-    *st = local;
+    *st = state.lane(0);
     steps
 }
 

@@ -11,8 +11,10 @@
 //! inside the last step by solving `v t + ½ a t² = d` for the exact lap time.
 
 pub mod kernel;
+pub mod lanes;
 
-pub use kernel::{LaneConsts, State, advance};
+pub use kernel::advance;
+pub use lanes::{LaneConsts, State};
 
 use crate::model::Car;
 use crate::model::breaker::{BreakerDecay, BreakerState};
@@ -421,6 +423,8 @@ impl LaneState {
 /// Advances one lane by one step. Pure: no allocation, no I/O, no `Result`; a lap that ends
 /// sets `st.status`. Calling it on a lane that is not `Running` does nothing. This is the kernel
 /// ([`kernel::advance`]) at `R = f64`: the batch simulator's SIMD lanes run the same function.
+/// It derives the lane's constants from `lane` on every call; a loop over a lap derives them
+/// once and calls [`step_with`].
 #[inline]
 pub fn step<L: LapStrategy>(
     car: &Car,
@@ -433,9 +437,32 @@ pub fn step<L: LapStrategy>(
     if st.status != LapStatus::Running {
         return StepReport::default();
     }
-    let consts = LaneConsts::<f64>::splat(car, k, lane);
+    step_with(
+        car,
+        track,
+        k,
+        &LaneConsts::splat(car, k, lane),
+        strategy,
+        st,
+    )
+}
+
+/// [`step`] with the lane's constants derived ahead (`LaneConsts::splat(car, k, &lane)`, once
+/// per lap: they depend on the lane and the step length only).
+#[inline]
+pub fn step_with<L: LapStrategy>(
+    car: &Car,
+    track: &Track,
+    k: &Kernel,
+    consts: &LaneConsts<f64>,
+    strategy: &L,
+    st: &mut LaneState,
+) -> StepReport {
+    if st.status != LapStatus::Running {
+        return StepReport::default();
+    }
     let mut state = State::<f64>::splat(st);
-    let c = advance::<f64, &L>(car, track, k, &consts, &strategy, &mut state);
+    let c = advance::<f64, &L>(car, track, k, consts, &strategy, &mut state);
     *st = state.lane(0);
     let [elevation_m, sin_grade, cos_grade, speed_limit_mps] = c.road;
     let mut r = StepReport {
