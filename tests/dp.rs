@@ -317,3 +317,119 @@ fn the_dp_seeds_race_in_the_search_space_and_count() {
         assert!(o.feasible(), "{o:?}");
     }
 }
+
+// ---- The race DP (evlap::opt::dp::race) ----
+
+use evlap::opt::dp::race::{PriceSearch, RaceDp, RaceDpSettings, RacePrices, solve_attacks};
+
+/// A small race: three standing attacks of the 600 m hill loop on a pack of 0.3 A·h (three
+/// attacks at the full cap would need more than the 95 % above the reserve), the race rules of
+/// kv40-race (rests, reserve 5 %, no trip, 90 % heat), the search's 9.2 A cap.
+fn small_race() -> (Car, Track, evlap::sim::race::RaceRules, RaceDpSettings) {
+    let sc = common::shipped("kv40-race.toml");
+    let mut car = sc.car.clone();
+    car.params.cell_capacity_ah = 0.3;
+    let mut dp = DpSettings::new(&car, 1.0, sc.sim.dt_s);
+    dp.stage_m = 5.0;
+    dp.speed_step_mps = 0.2;
+    dp.levels = 10;
+    dp.max_iterations = 2;
+    dp.cap_a = 9.2;
+    let settings = RaceDpSettings {
+        dp,
+        shift_rules: None,
+        export: ExportSettings::default(),
+        search: PriceSearch {
+            charge_s_per_ah: vec![100.0, 400.0, 1600.0],
+            heat_s_per_k2s: vec![0.05, 0.2],
+            max_trials: 14,
+            ..PriceSearch::default()
+        },
+    };
+    (car, hill_track(), sc.race, settings)
+}
+
+#[test]
+fn the_race_dp_counts_where_the_unpriced_race_runs_out() {
+    let (car, track, race, settings) = small_race();
+    let kernel = evlap::sim::Kernel::new(&car, &track, common::shipped("kv40-race.toml").sim);
+    let base = common::shipped("kv40-race.toml").strategy.shift;
+    let dp = RaceDp {
+        car: &car,
+        track: &track,
+        kernel: &kernel,
+        race: &race,
+        base: &base,
+        settings: &settings,
+    };
+    // Unpriced: every attack at the fastest, and the race does not count (the chain runs out,
+    // or its race ends below the reserve or with a hot breaker).
+    let unpriced = dp.trial(RacePrices::default());
+    let counts = unpriced.as_ref().is_ok_and(|t| t.exact_outcome.feasible());
+    eprintln!(
+        "unpriced: {:?}",
+        unpriced
+            .as_ref()
+            .map(|t| (t.exact_outcome.total_time_s, t.exact_outcome.violation))
+    );
+    assert!(!counts, "the unpriced race should not count");
+    let found = dp.search(&|_, _| {});
+    let best = found.best.expect("a priced race counts");
+    eprintln!(
+        "race DP: {:?}, raced {:.2} s ({:?}), file {:.2} s",
+        best.prices,
+        best.exact_outcome.total_time_s,
+        best.exact_outcome
+            .attacks
+            .iter()
+            .map(|a| a.lap_time_s)
+            .collect::<Vec<_>>(),
+        best.outcome.total_time_s
+    );
+    assert!(best.exact_outcome.feasible());
+    assert_eq!(best.exact_outcome.attacks.len(), 3);
+    assert!(best.exact_outcome.soc_end() >= race.soc_reserve);
+    assert!(best.prices.charge_s_per_ah > 0.0);
+
+    // Never below the lower bound of the same race at the same cap (the convex bound and the
+    // battery-aware bound, of which the reported bound is the best).
+    let sim = common::shipped("kv40-race.toml").sim;
+    let mut bs = evlap::opt::bound::BoundSettings::for_race(&car, &sim, &race, 9.2, 30.0);
+    bs.grid_step_m = 10.0;
+    let convex = evlap::opt::bound::bound(&car, &track, &bs)
+        .unwrap()
+        .solution
+        .expect("the bound solves")
+        .total_time_s;
+    eprintln!("bound {convex:.2} s");
+    assert!(convex <= best.exact_outcome.total_time_s);
+    assert!(convex <= best.outcome.total_time_s || !best.outcome.feasible());
+    for t in &found.trials {
+        if t.counts {
+            assert!(convex <= t.raced_time_s, "{t:?} below the bound {convex}");
+        }
+    }
+}
+
+#[test]
+fn a_higher_charge_price_never_draws_more_charge() {
+    let (car, track, race, settings) = small_race();
+    let mut last = f64::INFINITY;
+    for q in [0.0, 200.0, 800.0, 3200.0] {
+        let p = RacePrices {
+            charge_s_per_ah: q,
+            heat_s_per_k2s: 0.05,
+            tilt: 0.0,
+        };
+        // The first attack alone (from a full pack): the chain of three may run out unpriced.
+        let one = evlap::sim::race::RaceRules { attacks: 1, ..race };
+        let a = &solve_attacks(&car, &track, &one, &settings, p).unwrap()[0];
+        eprintln!("λq {q}: {:.2} s, {:.2} C", a.time_s, a.charge_c);
+        assert!(
+            a.charge_c <= last + 1e-9,
+            "λq {q}: {} C after {last} C",
+            a.charge_c
+        );
+        last = a.charge_c;
+    }
+}

@@ -7,6 +7,8 @@ use evlap::io::results::{CsvText, create_dir, write_json};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario};
 use evlap::opt::dp::export::{ExportSettings, to_strategy};
+use evlap::opt::dp::race::{PriceSearch, RaceDp, RaceDpSettings, RacePrices};
+use evlap::opt::dp::seed::seed_settings;
 use evlap::opt::dp::{DpSettings, ShiftRules, solve_lap, solve_lap_with_rules};
 use evlap::sim::race::run_race;
 
@@ -22,26 +24,53 @@ use evlap::sim::race::run_race;
 /// The solution then becomes a strategy (current cap and target by distance, a gear section per
 /// gear run) that the ordinary race simulator drives for one lap (the upper bound). Prints both
 /// times and the solve time; with --out writes dp_strategy.toml (for `evlap race --lap`),
-/// dp_profile.csv and dp.json. The SOC carried over between attacks is not modelled: one attack.
+/// dp_profile.csv and dp.json.
+///
+/// With --race: the scenario's whole race (its [race] rules: attacks, rests, the SOC and the
+/// breaker's heat carried over, the SOC reserve, no trip). Each attack's DP adds prices to the
+/// stage time: --charge-price seconds per A·h drawn and --heat-price seconds per unit of
+/// ∫(I/I_rated)² dt, what heats the breaker. Unless fixed by those flags, the prices are searched:
+/// for each heat price of a short list, the smallest charge price (bisection) whose chain of
+/// attacks ends above the reserve; every pair is exported as a race strategy and raced in the
+/// race simulator, and the fastest race that counts is kept (written as race_dp_strategy.toml
+/// for `evlap race --strategy`, with race_dp.json). --race defaults to the seed grid
+/// (5 m × 0.2 m/s, 10 levels, 2 SOC passes) and to the largest cap `evlap optimise` searches.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML), e.g. scenarios/kv40-race.toml.
     scenario: PathBuf,
-    /// Stage length, m (1–5 m is sensible).
-    #[arg(long, default_value_t = 2.0)]
-    grid_m: f64,
-    /// Speed grid step, m/s.
-    #[arg(long, default_value_t = 0.1)]
-    speed_step_mps: f64,
-    /// Current levels above coasting, each a fraction of the controller's motor-current rating.
-    #[arg(long, default_value_t = 20)]
-    levels: usize,
-    /// Battery-current cap, A (default: the controller's battery-current limit).
+    /// Stage length, m (1–5 m is sensible) [default: 2; with --race 5].
+    #[arg(long)]
+    grid_m: Option<f64>,
+    /// Speed grid step, m/s [default: 0.1; with --race 0.2].
+    #[arg(long)]
+    speed_step_mps: Option<f64>,
+    /// Current levels above coasting, each a fraction of the controller's motor-current rating
+    /// [default: 20; with --race 10].
+    #[arg(long)]
+    levels: Option<usize>,
+    /// Battery-current cap, A (default: the controller's battery-current limit; with --race the
+    /// largest cap `evlap optimise` searches).
     #[arg(long)]
     cap_a: Option<f64>,
-    /// Largest number of SOC iterations.
-    #[arg(long, default_value_t = 6)]
-    iterations: usize,
+    /// Largest number of SOC iterations [default: 6; with --race 2].
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Solve the scenario's race (all its attacks under its race rules) with prices on charge
+    /// and heat, searched by racing the strategies (see above).
+    #[arg(long)]
+    race: bool,
+    /// With --race: solve at this charge price, s per A·h drawn, instead of searching the prices
+    /// (with --heat-price and --tilt, default 0).
+    #[arg(long)]
+    charge_price: Option<f64>,
+    /// With --race and --charge-price: the heat price, s per unit of ∫(I/I_rated)² dt.
+    #[arg(long, requires = "charge_price")]
+    heat_price: Option<f64>,
+    /// With --race and --charge-price: the attack split of the charge price, attack a of A pays
+    /// λq·(1 + tilt·(A−1−2a)/(A−1)) (0: the same price in every attack).
+    #[arg(long, requires = "charge_price", allow_hyphen_values = true)]
+    tilt: Option<f64>,
     /// Obey the scenario's shift rules: the gear and the time since the last shift become part
     /// of the state; a shift pauses the drive for the scenario's shift.duration_s, shifts are at
     /// least shift.min_interval_s apart, and move one gear at a time. Without it any gear at any
@@ -93,32 +122,39 @@ struct Summary {
     raced_feasible: bool,
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
-    let sc = Scenario::load(&a.scenario)?;
-    let mut s = DpSettings::new(&sc.car, sc.race.initial_soc, sc.sim.dt_s);
-    s.stage_m = a.grid_m;
-    s.speed_step_mps = a.speed_step_mps;
-    s.levels = a.levels;
-    s.max_iterations = a.iterations;
+/// The DP's settings and shift rules from the flags (checked).
+fn settings(a: &Args, sc: &Scenario) -> anyhow::Result<(DpSettings, Option<ShiftRules>)> {
+    let mut s = if a.race {
+        seed_settings(&sc.car, sc.race.initial_soc, sc.sim.dt_s)
+    } else {
+        DpSettings::new(&sc.car, sc.race.initial_soc, sc.sim.dt_s)
+    };
+    s.stage_m = a.grid_m.unwrap_or(s.stage_m);
+    s.speed_step_mps = a.speed_step_mps.unwrap_or(s.speed_step_mps);
+    s.levels = a.levels.unwrap_or(s.levels);
+    s.max_iterations = a.iterations.unwrap_or(s.max_iterations);
+    if a.race {
+        s.cap_a = race_cap_a(sc);
+    }
     if let Some(c) = a.cap_a {
         if !(c.is_finite() && c >= 0.0) {
             return Err(bad("--cap-a", format!("must be ≥ 0, got {c}")));
         }
         s.cap_a = c;
     }
-    if !(a.grid_m > 0.0 && a.grid_m <= 50.0) {
+    if !(s.stage_m > 0.0 && s.stage_m <= 50.0) {
         return Err(bad(
             "--grid-m",
-            format!("must be in (0, 50], got {}", a.grid_m),
+            format!("must be in (0, 50], got {}", s.stage_m),
         ));
     }
-    if !(a.speed_step_mps > 0.0 && a.speed_step_mps <= 2.0) {
+    if !(s.speed_step_mps > 0.0 && s.speed_step_mps <= 2.0) {
         return Err(bad(
             "--speed-step-mps",
-            format!("must be in (0, 2], got {}", a.speed_step_mps),
+            format!("must be in (0, 2], got {}", s.speed_step_mps),
         ));
     }
-    if a.levels == 0 {
+    if s.levels == 0 {
         return Err(bad("--levels", "must be ≥ 1".into()));
     }
     if !(a.tau_step_s > 0.0 && a.tau_step_s <= 1.0) {
@@ -127,8 +163,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             format!("must be in (0, 1], got {}", a.tau_step_s),
         ));
     }
-    let t0 = Instant::now();
-    let (sol, shifts) = if a.shift_rules {
+    for (flag, v) in [
+        ("--charge-price", a.charge_price),
+        ("--heat-price", a.heat_price),
+    ] {
+        if let Some(v) = v
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(bad(flag, format!("must be ≥ 0, got {v}")));
+        }
+    }
+    if let Some(t) = a.tilt
+        && !(t > -1.0 && t < 1.0)
+    {
+        return Err(bad("--tilt", format!("must be in (-1, 1), got {t}")));
+    }
+    let rules = if a.shift_rules {
         let mut r = ShiftRules::from_timing(&sc.car.shift_timing);
         r.tau_step_s = a.tau_step_s;
         if let Some(j) = a.max_jump_gears {
@@ -137,6 +187,33 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
             r.max_step_gears = j;
         }
+        Some(r)
+    } else {
+        None
+    };
+    Ok((s, rules))
+}
+
+/// The largest battery-current cap `evlap optimise` searches for the scenario's race, A.
+fn race_cap_a(sc: &Scenario) -> f64 {
+    super::common::default_space(
+        sc,
+        sc.race.attacks,
+        2,
+        2,
+        evlap::opt::strategy::ShiftSpace::Fixed(sc.strategy.shift.clone()),
+    )
+    .largest_cap_a()
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let sc = Scenario::load(&a.scenario)?;
+    let (s, rules) = settings(&a, &sc)?;
+    if a.race {
+        return run_race_dp(&a, &sc, s, rules);
+    }
+    let t0 = Instant::now();
+    let (sol, shifts) = if let Some(r) = rules {
         let rs = solve_lap_with_rules(&sc.car, &sc.track, &s, &r)?;
         (rs.solution, Some(rs.shifts))
     } else {
@@ -166,7 +243,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     println!(
         "  grid {} m × {} m/s ({} speeds, {} controls), cap {} A",
-        a.grid_m, a.speed_step_mps, sol.grid_points, sol.controls, s.cap_a
+        s.stage_m, s.speed_step_mps, sol.grid_points, sol.controls, s.cap_a
     );
     let rule_note = if a.shift_rules {
         "the scenario's shift rules"
@@ -213,7 +290,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         create_dir(out)?;
         let note = format!(
             "evlap dp: DP lap {:.2} s on a {} m × {} m/s grid, raced {:.2} s",
-            sol.time_s, a.grid_m, a.speed_step_mps, lap.lap_time_s
+            sol.time_s, s.stage_m, s.speed_step_mps, lap.lap_time_s
         );
         std::fs::write(
             out.join("dp_strategy.toml"),
@@ -246,9 +323,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             &out.join("dp.json"),
             &Summary {
                 scenario: sc.file.name.clone(),
-                grid_m: a.grid_m,
-                speed_step_mps: a.speed_step_mps,
-                levels: a.levels,
+                grid_m: s.stage_m,
+                speed_step_mps: s.speed_step_mps,
+                levels: s.levels,
                 cap_a: s.cap_a,
                 shift_rules: a.shift_rules,
                 shifts: shifts.as_ref().map(Vec::len),
@@ -263,6 +340,226 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 raced_time_s: lap.lap_time_s,
                 raced_status: lap.status.as_str().into(),
                 raced_feasible: outcome.feasible(),
+            },
+        )?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}
+
+#[derive(serde::Serialize)]
+struct RaceSummary {
+    scenario: String,
+    grid_m: f64,
+    speed_step_mps: f64,
+    levels: usize,
+    cap_a: f64,
+    shift_rules: bool,
+    prices: RacePrices,
+    dp_time_s: f64,
+    dp_attack_times_s: Vec<f64>,
+    dp_final_soc: f64,
+    raced_time_s: f64,
+    raced_attack_times_s: Vec<f64>,
+    raced_soc_end: f64,
+    raced_max_breaker_heat: f64,
+    raced_feasible: bool,
+    file_raced_time_s: f64,
+    file_raced_feasible: bool,
+    solve_s: f64,
+    trials: Vec<evlap::opt::dp::race::TrialSummary>,
+}
+
+/// `evlap dp --race`: the race DP with its price search.
+fn run_race_dp(
+    a: &Args,
+    sc: &Scenario,
+    s: DpSettings,
+    rules: Option<ShiftRules>,
+) -> anyhow::Result<()> {
+    let search = PriceSearch::default();
+    let settings = RaceDpSettings {
+        dp: s,
+        shift_rules: rules,
+        export: ExportSettings {
+            gear_sections: !a.scenario_shifts,
+            min_gear_run_m: a.min_gear_run_m,
+            ..ExportSettings::default()
+        },
+        search,
+    };
+    let kernel = sc.kernel();
+    let dp = RaceDp {
+        car: &sc.car,
+        track: &sc.track,
+        kernel: &kernel,
+        race: &sc.race,
+        base: &sc.strategy.shift,
+        settings: &settings,
+    };
+    let t0 = Instant::now();
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
+            .expect("template"),
+    );
+    let count = std::cell::Cell::new(0usize);
+    let result = if let Some(q) = a.charge_price {
+        let t = dp.trial(RacePrices {
+            charge_s_per_ah: q,
+            heat_s_per_k2s: a.heat_price.unwrap_or(0.0),
+            tilt: a.tilt.unwrap_or(0.0),
+        })?;
+        evlap::opt::dp::race::RaceDpResult {
+            trials: vec![t.summary()],
+            best: Some(t),
+        }
+    } else {
+        dp.search(&|t, best| {
+            count.set(count.get() + 1);
+            bar.set_message(format!(
+                "trial {}: λq {:.1} s/Ah, λh {:.3}, tilt {:.2}: raced {:.1} s{}; best {:.1} s",
+                count.get(),
+                t.prices.charge_s_per_ah,
+                t.prices.heat_s_per_k2s,
+                t.prices.tilt,
+                t.raced_time_s,
+                if t.counts { "" } else { " (does not count)" },
+                best
+            ));
+            bar.tick();
+        })
+    };
+    bar.finish_and_clear();
+    let solve_s = t0.elapsed().as_secs_f64();
+    println!(
+        "{} — race DP: {} attacks under the race rules, prices on charge and heat",
+        sc.file.name, sc.race.attacks
+    );
+    println!(
+        "  grid {} m × {} m/s, {} levels, cap {:.2} A, {}",
+        s.stage_m,
+        s.speed_step_mps,
+        s.levels,
+        s.cap_a,
+        if rules.is_some() {
+            "the scenario's shift rules"
+        } else {
+            "free shifts"
+        }
+    );
+    println!(
+        "  trials (λq s/A·h, λh s per k²·s, tilt: DP race s, DP final SOC, raced s, file raced s)"
+    );
+    for t in &result.trials {
+        let mark = |c: bool| if c { " " } else { "✗" };
+        println!(
+            "    {:8.1} {:6.3} {:5.2}: {:8.1} {:6.3} {:8.1}{} {:8.1}{}",
+            t.prices.charge_s_per_ah,
+            t.prices.heat_s_per_k2s,
+            t.prices.tilt,
+            t.dp_time_s,
+            t.dp_final_soc,
+            t.raced_time_s,
+            mark(t.counts),
+            t.file_raced_time_s,
+            mark(t.file_counts),
+        );
+    }
+    println!("    (✗: the race does not count)");
+    let Some(best) = &result.best else {
+        println!("  no trial's race counts");
+        println!("  solve time      {solve_s:.2} s");
+        return Ok(());
+    };
+    let o = &best.exact_outcome;
+    let times = |v: Vec<f64>| {
+        v.iter()
+            .map(|t| format!("{t:.1}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let dp_times: Vec<f64> = best.attacks.iter().map(|x| x.time_s).collect();
+    let raced: Vec<f64> = o.attacks.iter().map(|x| x.lap_time_s).collect();
+    let heat = o
+        .attacks
+        .iter()
+        .map(|x| x.max_breaker_heat)
+        .fold(0.0, f64::max);
+    println!(
+        "  prices          λq {:.1} s/A·h (tilt {:.2}), λh {:.3} s per k²·s",
+        best.prices.charge_s_per_ah, best.prices.tilt, best.prices.heat_s_per_k2s
+    );
+    println!(
+        "  DP race         {:.2} s  (attacks {} s), final SOC {:.3}",
+        best.dp_time_s(),
+        times(dp_times.clone()),
+        best.dp_final_soc()
+    );
+    println!(
+        "  raced           {:.2} s  (attacks {} s, each its own strategy), final SOC {:.3}, breaker heat {:.0} %{}",
+        o.total_time_s,
+        times(raced.clone()),
+        o.soc_end(),
+        100.0 * heat,
+        if o.feasible() { "" } else { ", breaks a rule" }
+    );
+    let e = &best.outcome;
+    println!(
+        "  as one strategy file {:.2} s  (attacks {} s){}",
+        e.total_time_s,
+        times(e.attacks.iter().map(|x| x.lap_time_s).collect()),
+        if e.feasible() { "" } else { ", breaks a rule" }
+    );
+    println!("  solve time      {solve_s:.2} s");
+    if let Some(out) = &a.out {
+        create_dir(out)?;
+        let note = format!(
+            "evlap dp --race: raced {:.2} s at λq {:.1} s/Ah (tilt {:.2}), λh {:.3}",
+            o.total_time_s,
+            best.prices.charge_s_per_ah,
+            best.prices.tilt,
+            best.prices.heat_s_per_k2s
+        );
+        std::fs::write(
+            out.join("race_dp_strategy.toml"),
+            strategy_toml(&best.strategy, &note),
+        )?;
+        for (i, sol) in best.attacks.iter().enumerate() {
+            let own = to_strategy(
+                sol,
+                sc.track.length_m,
+                &sc.strategy.shift,
+                1,
+                &settings.export,
+            );
+            std::fs::write(
+                out.join(format!("race_dp_attack{}.toml", i + 1)),
+                strategy_toml(&own, &format!("{note}: attack {} alone", i + 1)),
+            )?;
+        }
+        write_json(
+            &out.join("race_dp.json"),
+            &RaceSummary {
+                scenario: sc.file.name.clone(),
+                grid_m: s.stage_m,
+                speed_step_mps: s.speed_step_mps,
+                levels: s.levels,
+                cap_a: s.cap_a,
+                shift_rules: rules.is_some(),
+                prices: best.prices,
+                dp_time_s: best.dp_time_s(),
+                dp_attack_times_s: dp_times,
+                dp_final_soc: best.dp_final_soc(),
+                raced_time_s: o.total_time_s,
+                raced_attack_times_s: raced,
+                raced_soc_end: o.soc_end(),
+                raced_max_breaker_heat: heat,
+                raced_feasible: o.feasible(),
+                file_raced_time_s: e.total_time_s,
+                file_raced_feasible: e.feasible(),
+                solve_s,
+                trials: result.trials.clone(),
             },
         )?;
         println!("wrote {}", out.display());

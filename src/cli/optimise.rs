@@ -100,9 +100,10 @@ pub struct Args {
     /// under 50 s, the plain bound).
     #[arg(long, conflicts_with = "resume")]
     bound_solves: Option<usize>,
-    /// Seed the search also with the dynamic programme's strategy (docs/dp.md): one standing
-    /// attack solved with the scenario's shift rules on a 5 m × 0.2 m/s grid, its target and
-    /// current cap by distance resampled at the search's knots, at 100/90/80 % of its cap.
+    /// Seed the search also with the dynamic programme's strategies (docs/dp.md): the race DP's
+    /// (the race's attacks priced on charge and heat, a short price search on a 5 m × 0.2 m/s
+    /// grid, about 12 trials of a few seconds each) and one standing attack solved with the
+    /// scenario's shift rules at 100/90/80 % of its cap, resampled at the search's knots.
     #[arg(long)]
     seed_dp: bool,
     /// Output folder (default: a new folder under results/).
@@ -502,12 +503,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let dp_seeds = if settings.seed_dp {
         let t = std::time::Instant::now();
-        let seeds = evlap::opt::dp::seed::dp_seeds(
+        let seeds = evlap::opt::dp::seed::race_dp_seeds(
             &sc.car,
             &sc.track,
+            &sc.kernel(),
+            &rules,
             shift,
-            space.attacks,
-            sc.race.initial_soc,
+            space.largest_cap_a(),
             sc.sim.dt_s,
         )?;
         eprintln!(

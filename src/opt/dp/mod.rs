@@ -15,12 +15,15 @@
 //!   pass that reads the solution off.
 //! - [`rules`]: the same with the scenario's shift rules (the gear and the time since the last
 //!   shift in the state; a shift pauses the drive; gear jumps where allowed).
+//! - [`race`]: the race's attacks under the race rules, each DP priced on charge and heat, the
+//!   prices searched by racing the exported strategies.
 //! - [`seed`]: the rules DP's strategy as seeds of the search.
 //! - [`export`]: the solution as a strategy the race simulator drives (the upper bound).
 
 pub mod bound;
 pub mod export;
 pub mod grid;
+pub mod race;
 pub mod rules;
 pub mod seed;
 pub mod solve;
@@ -49,6 +52,21 @@ pub struct DpSettings {
     pub max_iterations: usize,
     /// The simulator's step, s, with which the automatic brake is integrated.
     pub dt_s: f64,
+    /// Prices on the charge drawn and the breaker's heat added to each stage's time (zero: the
+    /// fastest attack; the race DP, [`race`], sets them).
+    pub prices: Prices,
+    /// The breaker's state at the start (cold: zero; the race DP carries it over).
+    pub breaker_start: crate::model::breaker::BreakerState,
+}
+
+/// Lagrange prices added to a stage's cost: `Δt + λ_q · I Δt + λ_h · (I / I_rated)² Δt`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Prices {
+    /// λ_q: seconds per coulomb drawn from the battery.
+    pub charge_s_per_c: f64,
+    /// λ_h: seconds per unit of `∫ (I / I_rated)² dt` (s), the quantity that heats the breaker's
+    /// two nodes (`model::breaker`), `I_rated` the breaker's rating.
+    pub heat_s_per_k2s: f64,
 }
 
 impl DpSettings {
@@ -65,6 +83,8 @@ impl DpSettings {
             max_speed_mps: 30.0,
             max_iterations: 6,
             dt_s,
+            prices: Prices::default(),
+            breaker_start: Default::default(),
         }
     }
 }

@@ -21,7 +21,7 @@
 
 use rayon::prelude::*;
 
-use super::solve::{Control, DpSolution, DpStage, Problem, Step, Tally};
+use super::solve::{Control, DpSolution, Problem, Step, Tally};
 use super::{DpError, DpSettings};
 use crate::model::battery::PackState;
 use crate::model::track::{Track, TrackPoint};
@@ -238,6 +238,7 @@ impl Rules<'_, '_> {
         to: usize,
         rows: &[f32],
         base: usize,
+        cap_a: f64,
     ) -> Option<Macro> {
         let p = self.p;
         let n = p.nodes.len() - 1;
@@ -268,7 +269,7 @@ impl Rules<'_, '_> {
         let finish = |demand: f64, s: Step| {
             let tau1 = pause + s.dt;
             Macro {
-                cost: tp + s.dt + self.value(row, to, s.v1, tau1),
+                cost: tp + p.cost(&s) + self.value(row, to, s.v1, tau1),
                 node,
                 v1: s.v1,
                 tau1,
@@ -297,7 +298,7 @@ impl Rules<'_, '_> {
         [coast, full]
             .into_iter()
             .filter_map(|c| {
-                p.step_on(&ps.road, rest, pack, vp, c)
+                p.step_on(&ps.road, rest, pack, vp, c, cap_a)
                     .map(|s| finish(c.demand_a, s))
             })
             .min_by(|a, b| a.cost.total_cmp(&b.cost))
@@ -331,7 +332,7 @@ impl Rules<'_, '_> {
         let ps = self.pause(k, v);
         scratch.shifts.extend((0..self.gears).map(|to| {
             ps.as_ref()
-                .and_then(|ps| self.shift(ps, pack, to, rows, k + 1))
+                .and_then(|ps| self.shift(ps, pack, to, rows, k + 1, p.stage_cap_a[k]))
                 .map_or(f64::INFINITY, |m| m.cost)
         }));
         out.fill(f32::INFINITY);
@@ -354,6 +355,7 @@ impl Rules<'_, '_> {
                     break;
                 }
                 before = (c > 0).then_some(st);
+                let stage = p.cost(&st);
                 // The next node's values at v₁ for every τ, then interpolated in τ.
                 let x = (st.v1 / grid.step_mps).max(0.0);
                 let j1 = (x.floor() as usize).min(grid.len - 2);
@@ -371,7 +373,7 @@ impl Rules<'_, '_> {
                     } else {
                         lerp(prof[m0], prof[m0 + 1], w)
                     };
-                    let cost = st.dt + val;
+                    let cost = stage + val;
                     if cost < *b {
                         *b = cost;
                     }
@@ -421,6 +423,7 @@ impl Rules<'_, '_> {
         let per_c = p.lane.soc_per_coulomb;
         let (mut v, mut soc) = (s.start_speed_mps, s.soc_start);
         let mut sum = Tally::default();
+        let (mut br, mut hottest) = (s.breaker_start, 0.0f64);
         let row = |k: usize| &all[k * self.stride..(k + 1) * self.stride];
         let start_gear = (0..self.gears)
             .min_by(|&a, &b| {
@@ -438,10 +441,11 @@ impl Rules<'_, '_> {
             }
             let pack = p.car.battery.pack_at(soc);
             let next = row(k + 1);
+            let cap = p.limiter_cap_a(k, &br, v);
             let mut best: Option<(f64, usize, Step)> = None;
             for c in self.in_gear(g) {
-                if let Some(st) = p.step(k, &pack, v, p.controls[c]) {
-                    let cost = st.dt + self.value(next, g, st.v1, tau + st.dt);
+                if let Some(st) = p.step_at(k, &pack, v, p.controls[c], cap) {
+                    let cost = p.cost(&st) + self.value(next, g, st.v1, tau + st.dt);
                     if cost < best.map_or(f64::INFINITY, |b| b.0) {
                         best = Some((cost, c, st));
                     }
@@ -453,7 +457,7 @@ impl Rules<'_, '_> {
                 .flatten();
             if let Some(ps) = ps {
                 for to in self.targets(g).filter(|&to| to != g) {
-                    if let Some(m) = self.shift(&ps, &pack, to, all, 0) {
+                    if let Some(m) = self.shift(&ps, &pack, to, all, 0, cap) {
                         let bar = shift.map_or(best.map_or(f64::INFINITY, |b| b.0), |s| s.1.cost);
                         if m.cost < bar {
                             shift = Some((to, m));
@@ -461,7 +465,6 @@ impl Rules<'_, '_> {
                     }
                 }
             }
-            let braked = v > p.roads[k].speed_limit_mps;
             if let Some((to, m)) = shift {
                 if !m.cost.is_finite() {
                     return Err(DpError::Infeasible);
@@ -469,18 +472,7 @@ impl Rules<'_, '_> {
                 let (demand, i_b, v_b) = m
                     .piece
                     .map_or((0.0, 0.0, pack.ocv_v), |(d, st)| (d, st.i_b, st.v_b));
-                stages.push(DpStage {
-                    distance_m: p.nodes[k],
-                    length_m: p.nodes[m.node] - p.nodes[k],
-                    speed_mps: v,
-                    time_s: sum.time_s,
-                    soc,
-                    gear: Some(to),
-                    demand_a: demand,
-                    battery_current_a: i_b,
-                    battery_voltage_v: v_b,
-                    braked,
-                });
+                stages.push(p.record((k, m.node), v, soc, &sum, Some(to), demand, (i_b, v_b, cap)));
                 shifts.push(DpShift {
                     distance_m: p.nodes[k],
                     time_s: sum.time_s,
@@ -492,6 +484,8 @@ impl Rules<'_, '_> {
                 let piece_dt = m.piece.map_or(0.0, |(_, st)| st.dt);
                 sum.time_s += m.time_s - piece_dt;
                 soc -= sum.add(piece_dt, i_b, v_b) * per_c;
+                self.p.heat(&mut br, 0.0, m.time_s - piece_dt);
+                hottest = hottest.max(self.p.heat(&mut br, i_b, piece_dt));
                 (v, g, tau, k) = (m.v1, to, m.tau1, m.node);
                 continue;
             }
@@ -499,19 +493,17 @@ impl Rules<'_, '_> {
             if !cost.is_finite() {
                 return Err(DpError::Infeasible);
             }
-            stages.push(DpStage {
-                distance_m: p.nodes[k],
-                length_m: p.nodes[k + 1] - p.nodes[k],
-                speed_mps: v,
-                time_s: sum.time_s,
+            stages.push(p.record(
+                (k, k + 1),
+                v,
                 soc,
-                gear: Some(g),
-                demand_a: p.controls[c].demand_a,
-                battery_current_a: st.i_b,
-                battery_voltage_v: st.v_b,
-                braked,
-            });
+                &sum,
+                Some(g),
+                p.controls[c].demand_a,
+                (st.i_b, st.v_b, cap),
+            ));
             soc -= sum.add(st.dt, st.i_b, st.v_b) * per_c;
+            hottest = hottest.max(p.heat(&mut br, st.i_b, st.dt));
             (v, tau, k) = (st.v1, tau + st.dt, k + 1);
         }
         Ok(RulesSolution {
@@ -519,7 +511,10 @@ impl Rules<'_, '_> {
                 time_s: sum.time_s,
                 charge_c: sum.charge_c,
                 energy_j: sum.energy_j,
+                current_sq_a2s: sum.current_sq_a2s,
                 final_soc: soc,
+                final_breaker: br,
+                max_breaker_heat: hottest,
                 stages,
                 iteration_times_s: Vec::new(),
                 grid_points: p.grid.len,
@@ -548,33 +543,36 @@ pub fn solve_lap_with_rules(
                 .into(),
         ));
     }
-    let p = Problem::new(car, track, s)?;
+    let mut p = Problem::new(car, track, s)?;
     let tau = TauGrid::new(r);
     let gears = car.gears.rpm_per_mps.len();
-    let rules = Rules {
-        p: &p,
-        r: *r,
-        tau,
-        gears,
-        levels: s.levels,
-        stride: p.grid.len * gears * (tau.last + 1),
-    };
     let n = p.nodes.len() - 1;
     let mut soc = vec![s.soc_start; n];
+    let mut caps = vec![s.cap_a; n];
     let mut times = Vec::new();
     let mut last: Option<RulesSolution> = None;
     for _ in 0..s.max_iterations.max(1) {
+        p.stage_cap_a.clone_from(&caps);
+        let rules = Rules {
+            p: &p,
+            r: *r,
+            tau,
+            gears,
+            levels: s.levels,
+            stride: p.grid.len * gears * (tau.last + 1),
+        };
         let all = rules.backward(&soc);
         let sol = rules.forward(s, &all)?;
         times.push(sol.solution.time_s);
         let settled = last
             .as_ref()
             .is_some_and(|l| (l.solution.time_s - sol.solution.time_s).abs() < 1e-3);
-        // The SOC at every node, from the stage that covers it.
+        // The SOC and the cap at every node, from the stage that covers it.
         for st in &sol.solution.stages {
             let a = rules.node_at_or_after(st.distance_m);
             let b = rules.node_at_or_after(st.distance_m + st.length_m).min(n);
             soc[a..b].fill(st.soc);
+            caps[a..b].fill(st.cap_a);
         }
         last = Some(sol);
         if settled {

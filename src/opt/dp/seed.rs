@@ -55,3 +55,53 @@ pub fn dp_seeds(
         })
         .collect())
 }
+
+/// The race DP's seeds: the race DP ([`super::race`]) on the seed grid with free shifts and a
+/// short price search (at most [`RACE_SEED_TRIALS`] trials) at the cap `cap_a` (the search
+/// space's largest), its best strategy as one strategy file (the first attack's cap profile,
+/// later attacks' targets and cap scales), followed by [`dp_seeds`]' one-attack strategies.
+/// The price search is skipped (only [`dp_seeds`]) when no trial's race counts.
+pub fn race_dp_seeds(
+    car: &Car,
+    track: &Track,
+    kernel: &crate::sim::step::Kernel,
+    race: &crate::sim::race::RaceRules,
+    base: &ThresholdShift,
+    cap_a: f64,
+    dt_s: f64,
+) -> Result<Vec<RaceStrategy>, DpError> {
+    use super::race::{PriceSearch, RaceDp, RaceDpSettings};
+    let mut dp = seed_settings(car, race.initial_soc, dt_s);
+    dp.cap_a = cap_a;
+    let settings = RaceDpSettings {
+        dp,
+        shift_rules: None,
+        export: ExportSettings::default(),
+        search: PriceSearch {
+            max_trials: RACE_SEED_TRIALS,
+            ..PriceSearch::default()
+        },
+    };
+    let found = RaceDp {
+        car,
+        track,
+        kernel,
+        race,
+        base,
+        settings: &settings,
+    }
+    .search(&|_, _| {});
+    let mut seeds: Vec<RaceStrategy> = found.best.into_iter().map(|t| t.strategy).collect();
+    seeds.extend(dp_seeds(
+        car,
+        track,
+        base,
+        race.attacks,
+        race.initial_soc,
+        dt_s,
+    )?);
+    Ok(seeds)
+}
+
+/// Trials of the race DP's price search for the seeds (about 3 s each on kv40's seed grid).
+pub const RACE_SEED_TRIALS: usize = 12;

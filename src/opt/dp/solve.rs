@@ -27,6 +27,7 @@ use super::grid::{SpeedGrid, stage_nodes_m};
 use super::{DpError, DpSettings};
 use crate::model::Car;
 use crate::model::battery::PackState;
+use crate::model::breaker::BreakerState;
 use crate::model::motor::RPM_TO_RAD_PER_S;
 use crate::model::num::max;
 use crate::model::track::{Track, TrackPoint};
@@ -56,6 +57,9 @@ pub struct DpStage {
     pub battery_voltage_v: f64,
     /// True when the envelope capped the speed at the stage's end (the car brakes).
     pub braked: bool,
+    /// Battery-current cap in force, A: the DP's cap, or less where the controller's I²t
+    /// limiter holds the breaker at its heat limit (at the breaker's state at the stage's start).
+    pub cap_a: f64,
 }
 
 /// The solution of one attack.
@@ -67,8 +71,14 @@ pub struct DpSolution {
     pub charge_c: f64,
     /// Battery terminal energy, J.
     pub energy_j: f64,
+    /// `∫ I² dt` of the battery current, A² s (what heats the breaker).
+    pub current_sq_a2s: f64,
     /// SOC at the finish.
     pub final_soc: f64,
+    /// The breaker's state at the finish.
+    pub final_breaker: BreakerState,
+    /// The largest breaker heat, a fraction of the trip threshold.
+    pub max_breaker_heat: f64,
     /// The stages as driven.
     pub stages: Vec<DpStage>,
     /// Lap time after each SOC iteration, s (the first at the start SOC throughout).
@@ -101,6 +111,8 @@ pub(super) struct Tally {
     pub(super) charge_c: f64,
     /// Battery terminal energy, J.
     pub(super) energy_j: f64,
+    /// `∫ I² dt`, A² s.
+    pub(super) current_sq_a2s: f64,
 }
 
 impl Tally {
@@ -109,6 +121,7 @@ impl Tally {
         self.time_s += dt;
         self.charge_c += i_b * dt;
         self.energy_j += i_b * v_b * dt;
+        self.current_sq_a2s += i_b * i_b * dt;
         i_b * dt
     }
 }
@@ -132,8 +145,15 @@ pub(crate) struct Problem<'a> {
     /// Coasting first, then `levels` demands per gear, gear by gear.
     pub(super) controls: Vec<Control>,
     pub(super) cap_a: f64,
+    /// The battery-current cap of each stage in the backward pass, A: `cap_a`, or the I²t
+    /// limiter's cap at the breaker's state along the previous solution.
+    pub(super) stage_cap_a: Vec<f64>,
     /// The simulator's step, s (the automatic brake is integrated with it).
     pub(super) dt_s: f64,
+    /// λ_q, s/C.
+    charge_price: f64,
+    /// λ_h / I_rated², s/(A² s).
+    heat_price: f64,
 }
 
 impl<'a> Problem<'a> {
@@ -186,18 +206,70 @@ impl<'a> Problem<'a> {
             car,
             track,
             lane: Lane::new(car, &car.params),
+            stage_cap_a: vec![s.cap_a; nodes.len() - 1],
             nodes,
             roads,
             grid,
             controls,
             cap_a: s.cap_a,
             dt_s: s.dt_s,
+            charge_price: s.prices.charge_s_per_c,
+            heat_price: s.prices.heat_s_per_k2s / (car.breaker.rated_current_a.powi(2)),
         })
     }
 
-    /// The transition from `v0` over stage `k` with pack state `pack`.
+    /// The stage cost of a step: its time plus the prices of its charge and heat,
+    /// `Δt + λ_q I Δt + λ_h (I / I_rated)² Δt` (exactly `Δt` at zero prices).
+    #[inline]
+    pub(super) fn cost(&self, s: &Step) -> f64 {
+        s.dt + s.dt * s.i_b * (self.charge_price + self.heat_price * s.i_b)
+    }
+
+    /// The record of stage `k` (or of the stages to `end` for a shift) driven from `v` at `soc`
+    /// after `sum`, with gear `gear`, demand `demand_a` and battery current and voltage `i_b`,
+    /// `v_b`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn record(
+        &self,
+        (k, end): (usize, usize),
+        v: f64,
+        soc: f64,
+        sum: &Tally,
+        gear: Option<usize>,
+        demand_a: f64,
+        (i_b, v_b, cap_a): (f64, f64, f64),
+    ) -> DpStage {
+        DpStage {
+            distance_m: self.nodes[k],
+            length_m: self.nodes[end] - self.nodes[k],
+            speed_mps: v,
+            time_s: sum.time_s,
+            soc,
+            gear,
+            demand_a,
+            battery_current_a: i_b,
+            battery_voltage_v: v_b,
+            braked: v > self.roads[k].speed_limit_mps,
+            cap_a,
+        }
+    }
+
+    /// The transition from `v0` over stage `k` with pack state `pack`, under the stage's cap.
     #[inline]
     pub(crate) fn step(&self, k: usize, pack: &PackState, v0: f64, c: Control) -> Option<Step> {
+        self.step_at(k, pack, v0, c, self.stage_cap_a[k])
+    }
+
+    /// The transition from `v0` over stage `k` with pack state `pack` under the cap `cap_a`.
+    #[inline]
+    pub(crate) fn step_at(
+        &self,
+        k: usize,
+        pack: &PackState,
+        v0: f64,
+        c: Control,
+        cap_a: f64,
+    ) -> Option<Step> {
         let h = self.nodes[k + 1] - self.nodes[k];
         if v0 > self.roads[k].speed_limit_mps {
             // Above the envelope the PID demands nothing and the automatic brake acts.
@@ -207,7 +279,36 @@ impl<'a> Problem<'a> {
                 None
             };
         }
-        self.step_on(&self.roads[k], h, pack, v0, c)
+        self.step_on(&self.roads[k], h, pack, v0, c, cap_a)
+    }
+
+    /// The battery-current cap on stage `k` from `v0` with the breaker in state `br`: the DP's
+    /// cap, or the controller's I²t limiter's (`Controller::breaker_heat_limit`), the current
+    /// that held over the stage's time at `v0` leaves the breaker at the limit.
+    pub(super) fn limiter_cap_a(&self, k: usize, br: &BreakerState, v0: f64) -> f64 {
+        let car = self.car;
+        match car.controller.breaker_heat_limit {
+            None => self.cap_a,
+            Some(limit) => {
+                let h = self.nodes[k + 1] - self.nodes[k];
+                let d = car.breaker.decay(h / v0.max(1.0));
+                car.breaker
+                    .cap_for_heat_a(br, limit, &d, self.cap_a * self.lane_inv_strings())
+                    / self.lane_inv_strings()
+            }
+        }
+    }
+
+    /// 1 / the pack's parallel strings (the breaker carries one string's current).
+    #[inline]
+    pub(super) fn lane_inv_strings(&self) -> f64 {
+        1.0 / self.car.battery.strings_in_parallel as f64
+    }
+
+    /// Heats the breaker `br` with battery current `i_b` for `dt` s; the heat (fraction).
+    pub(super) fn heat(&self, br: &mut BreakerState, i_b: f64, dt: f64) -> f64 {
+        let b = &self.car.breaker;
+        b.heat(br, i_b * self.lane_inv_strings(), &b.decay(dt))
     }
 
     /// The transition from `v0` at or below the envelope over `h` metres of road `road`, the
@@ -220,13 +321,14 @@ impl<'a> Problem<'a> {
         pack: &PackState,
         v0: f64,
         c: Control,
+        cap_a: f64,
     ) -> Option<Step> {
         let car = self.car;
         let (tractive, i_b, v_b) = match c.gear {
             None => (0.0, 0.0, pack.ocv_v),
             Some(g) => {
                 let rpm = v0 * car.gears.rpm_per_mps[g];
-                let cap = car.controller.cap_for_voltage_a(pack, self.cap_a);
+                let cap = car.controller.cap_for_voltage_a(pack, cap_a);
                 let elec = car.controller.deliver(
                     &car.motor,
                     pack,
@@ -338,6 +440,7 @@ impl<'a> Problem<'a> {
         pack: &PackState,
         v0: f64,
         next: &[f64],
+        cap_a: f64,
     ) -> Option<(f64, Control, Step)> {
         let mut best: Option<(f64, Control, Step)> = None;
         // A level whose step equals the level below's in the same gear is limited by the
@@ -348,13 +451,13 @@ impl<'a> Problem<'a> {
             if c.gear.is_some() && c.gear == saturated {
                 continue;
             }
-            if let Some(s) = self.step(k, pack, v0, c) {
+            if let Some(s) = self.step_at(k, pack, v0, c, cap_a) {
                 if c.gear.is_some() && before == Some((c.gear, s)) {
                     saturated = c.gear;
                     continue;
                 }
                 before = Some((c.gear, s));
-                let cost = s.dt + self.grid.interpolate(next, s.v1);
+                let cost = self.cost(&s) + self.grid.interpolate(next, s.v1);
                 if cost < best.map_or(f64::INFINITY, |b| b.0) {
                     best = Some((cost, c, s));
                 }
@@ -375,7 +478,9 @@ impl<'a> Problem<'a> {
             let pack = self.car.battery.pack_at(soc[k]);
             row[..len].par_iter_mut().enumerate().for_each(|(j, out)| {
                 let v = self.grid.speed_mps(j);
-                *out = self.best(k, &pack, v, next).map_or(f64::INFINITY, |b| b.0);
+                *out = self
+                    .best(k, &pack, v, next, self.stage_cap_a[k])
+                    .map_or(f64::INFINITY, |b| b.0);
             });
         }
         j_all
@@ -388,6 +493,7 @@ impl<'a> Problem<'a> {
         let per_c = self.lane.soc_per_coulomb;
         let (mut v, mut soc) = (s.start_speed_mps, s.soc_start);
         let mut sum = Tally::default();
+        let (mut br, mut hottest) = (s.breaker_start, 0.0f64);
         let mut stages = Vec::with_capacity(n);
         for k in 0..n {
             if soc <= 0.0 {
@@ -395,30 +501,34 @@ impl<'a> Problem<'a> {
             }
             let pack = self.car.battery.pack_at(soc);
             let next = &j_all[(k + 1) * len..(k + 2) * len];
-            let (cost, c, st) = self.best(k, &pack, v, next).ok_or(DpError::Infeasible)?;
+            let cap = self.limiter_cap_a(k, &br, v);
+            let (cost, c, st) = self
+                .best(k, &pack, v, next, cap)
+                .ok_or(DpError::Infeasible)?;
             if !cost.is_finite() {
                 return Err(DpError::Infeasible);
             }
-            stages.push(DpStage {
-                distance_m: self.nodes[k],
-                length_m: self.nodes[k + 1] - self.nodes[k],
-                speed_mps: v,
-                time_s: sum.time_s,
+            stages.push(self.record(
+                (k, k + 1),
+                v,
                 soc,
-                gear: c.gear,
-                demand_a: c.demand_a,
-                battery_current_a: st.i_b,
-                battery_voltage_v: st.v_b,
-                braked: v > self.roads[k].speed_limit_mps,
-            });
+                &sum,
+                c.gear,
+                c.demand_a,
+                (st.i_b, st.v_b, cap),
+            ));
             soc -= sum.add(st.dt, st.i_b, st.v_b) * per_c;
+            hottest = hottest.max(self.heat(&mut br, st.i_b, st.dt));
             v = st.v1;
         }
         Ok(DpSolution {
             time_s: sum.time_s,
             charge_c: sum.charge_c,
             energy_j: sum.energy_j,
+            current_sq_a2s: sum.current_sq_a2s,
             final_soc: soc,
+            final_breaker: br,
+            max_breaker_heat: hottest,
             stages,
             iteration_times_s: Vec::new(),
             grid_points: len,
@@ -431,7 +541,7 @@ impl<'a> Problem<'a> {
 /// the SOC of the previous solution until the lap time moves by less than 1 ms (or
 /// `max_iterations`).
 pub fn solve_lap(car: &Car, track: &Track, s: &DpSettings) -> Result<DpSolution, DpError> {
-    let p = Problem::new(car, track, s)?;
+    let mut p = Problem::new(car, track, s)?;
     let n = p.nodes.len() - 1;
     let mut soc = vec![s.soc_start; n];
     let mut times = Vec::new();
@@ -444,6 +554,7 @@ pub fn solve_lap(car: &Car, track: &Track, s: &DpSettings) -> Result<DpSolution,
             .as_ref()
             .is_some_and(|l| (l.time_s - sol.time_s).abs() < 1e-3);
         soc = sol.stages.iter().map(|st| st.soc).collect();
+        p.stage_cap_a = sol.stages.iter().map(|st| st.cap_a).collect();
         last = Some(sol);
         if settled {
             break;
