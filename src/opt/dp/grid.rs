@@ -33,7 +33,8 @@ impl SpeedGrid {
     #[inline]
     pub fn interpolate(&self, values: &[f64], v: f64) -> f64 {
         let x = (v / self.step_mps).max(0.0);
-        let j = (x.floor() as usize).min(self.len - 2);
+        // `x ≥ 0`, so the cast truncates to the floor (no call to libm's `floor`).
+        let j = (x as usize).min(self.len - 2);
         let t = (x - j as f64).min(1.0);
         let (a, b) = (values[j], values[j + 1]);
         if t == 0.0 { a } else { a + t * (b - a) }

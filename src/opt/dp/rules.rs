@@ -102,15 +102,6 @@ impl TauGrid {
         }
     }
 
-    /// τ at point `m` (free: infinite).
-    fn tau(&self, m: usize) -> f64 {
-        if m == self.last {
-            f64::INFINITY
-        } else {
-            self.pause_s + m as f64 * self.step_s
-        }
-    }
-
     /// The point below `tau` and the weight of the one above.
     #[inline]
     fn locate(&self, tau: f64) -> (usize, f64) {
@@ -118,7 +109,7 @@ impl TauGrid {
             return (self.last, 0.0);
         }
         let x = ((tau - self.pause_s) / self.step_s).max(0.0);
-        let m = (x.floor() as usize).min(self.last - 1);
+        let m = (x as usize).min(self.last - 1);
         (m, (x - m as f64).min(1.0))
     }
 }
@@ -186,7 +177,7 @@ impl Rules<'_, '_> {
     fn value(&self, row: &[f32], g: usize, v: f64, tau: f64) -> f64 {
         let grid = &self.p.grid;
         let x = (v / grid.step_mps).max(0.0);
-        let j = (x.floor() as usize).min(grid.len - 2);
+        let j = (x as usize).min(grid.len - 2);
         let t = (x - j as f64).min(1.0);
         let (m, w) = self.tau.locate(tau);
         let at = |j: usize| {
@@ -358,7 +349,7 @@ impl Rules<'_, '_> {
                 let stage = p.cost(&st);
                 // The next node's values at v₁ for every τ, then interpolated in τ.
                 let x = (st.v1 / grid.step_mps).max(0.0);
-                let j1 = (x.floor() as usize).min(grid.len - 2);
+                let j1 = (x as usize).min(grid.len - 2);
                 let tv = (x - j1 as f64).min(1.0);
                 let lo = &next[self.idx(j1, g, 0)..][..per_g];
                 let hi = &next[self.idx(j1 + 1, g, 0)..][..per_g];
@@ -366,12 +357,21 @@ impl Rules<'_, '_> {
                 for m in 0..per_g {
                     prof[m] = lerp(lo[m] as f64, hi[m] as f64, tv);
                 }
+                // `τ_m + Δt` lies `Δt / step` points above `τ_m`: on the uniform grid the same
+                // whole and fractional part for every m (one floor per control, not per τ);
+                // from the interval on the car is free (the last point), as `TauGrid::locate`.
+                let last = self.tau.last;
+                // (`x ≥ 0` here and above: the casts truncate to the floor without libm's call.)
+                let q = st.dt / self.tau.step_s;
+                let up = q as usize;
+                let w = q - up as f64;
                 for (m, b) in best.iter_mut().enumerate() {
-                    let (m0, w) = self.tau.locate(self.tau.tau(m) + st.dt);
-                    let val = if w == 0.0 {
-                        prof[m0]
+                    let val = if m == last || m + up >= last {
+                        prof[last]
+                    } else if w == 0.0 {
+                        prof[m + up]
                     } else {
-                        lerp(prof[m0], prof[m0 + 1], w)
+                        lerp(prof[m + up], prof[m + up + 1], w)
                     };
                     let cost = stage + val;
                     if cost < *b {
