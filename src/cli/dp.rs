@@ -28,13 +28,16 @@ use evlap::sim::race::run_race;
 ///
 /// With --race: the scenario's whole race (its [race] rules: attacks, rests, the SOC and the
 /// breaker's heat carried over, the SOC reserve, no trip). Each attack's DP adds prices to the
-/// stage time: --charge-price seconds per A·h drawn and --heat-price seconds per unit of
-/// ∫(I/I_rated)² dt, what heats the breaker. Unless fixed by those flags, the prices are searched:
-/// for each heat price of a short list, the smallest charge price (bisection) whose chain of
-/// attacks ends above the reserve; every pair is exported as a race strategy and raced in the
-/// race simulator, and the fastest race that counts is kept (written as race_dp_strategy.toml
-/// for `evlap race --strategy`, with race_dp.json). --race defaults to the seed grid
-/// (5 m × 0.2 m/s, 10 levels, 2 SOC passes) and to the largest cap `evlap optimise` searches.
+/// stage time: seconds per A·h drawn (the charge price, split across the attacks by a tilt: the
+/// first pays more, the last less) and seconds per unit of ∫(I/I_rated)² dt, what heats the
+/// breaker; the controller's I²t limiter is applied along the solution. The prices are searched
+/// (a scan, then a compass search, 24 trials), each trial raced in the race simulator, each attack
+/// with its own exported strategy, and the fastest race that counts is kept; --charge-price
+/// (with --heat-price, --tilt) races one price set instead. With --out: race_dp_strategy.toml
+/// (one strategy file for `evlap race --strategy`: the first attack's caps, later attacks a cap
+/// scale), race_dp_attack1..N.toml (each attack's own) and race_dp.json. --race defaults to the
+/// seed grid (5 m × 0.2 m/s, 10 levels, 2 SOC passes) and to the largest cap `evlap optimise`
+/// searches.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML), e.g. scenarios/kv40-race.toml.
@@ -100,14 +103,34 @@ fn bad(flag: &str, msg: String) -> anyhow::Error {
     InputError::at(Path::new("command line"), flag, msg).into()
 }
 
+/// The settings both summaries start with.
 #[derive(serde::Serialize)]
-struct Summary {
+struct Setup {
     scenario: String,
     grid_m: f64,
     speed_step_mps: f64,
     levels: usize,
     cap_a: f64,
     shift_rules: bool,
+}
+
+impl Setup {
+    fn of(sc: &Scenario, s: &DpSettings, shift_rules: bool) -> Self {
+        Self {
+            scenario: sc.file.name.clone(),
+            grid_m: s.stage_m,
+            speed_step_mps: s.speed_step_mps,
+            levels: s.levels,
+            cap_a: s.cap_a,
+            shift_rules,
+        }
+    }
+}
+
+#[derive(serde::Serialize)]
+struct Summary {
+    #[serde(flatten)]
+    setup: Setup,
     shifts: Option<usize>,
     grid_points: usize,
     controls: usize,
@@ -322,12 +345,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         write_json(
             &out.join("dp.json"),
             &Summary {
-                scenario: sc.file.name.clone(),
-                grid_m: s.stage_m,
-                speed_step_mps: s.speed_step_mps,
-                levels: s.levels,
-                cap_a: s.cap_a,
-                shift_rules: a.shift_rules,
+                setup: Setup::of(&sc, &s, a.shift_rules),
                 shifts: shifts.as_ref().map(Vec::len),
                 grid_points: sol.grid_points,
                 controls: sol.controls,
@@ -349,12 +367,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 #[derive(serde::Serialize)]
 struct RaceSummary {
-    scenario: String,
-    grid_m: f64,
-    speed_step_mps: f64,
-    levels: usize,
-    cap_a: f64,
-    shift_rules: bool,
+    #[serde(flatten)]
+    setup: Setup,
     prices: RacePrices,
     dp_time_s: f64,
     dp_attack_times_s: Vec<f64>,
@@ -541,12 +555,7 @@ fn run_race_dp(
         write_json(
             &out.join("race_dp.json"),
             &RaceSummary {
-                scenario: sc.file.name.clone(),
-                grid_m: s.stage_m,
-                speed_step_mps: s.speed_step_mps,
-                levels: s.levels,
-                cap_a: s.cap_a,
-                shift_rules: rules.is_some(),
+                setup: Setup::of(sc, &s, rules.is_some()),
                 prices: best.prices,
                 dp_time_s: best.dp_time_s(),
                 dp_attack_times_s: dp_times,

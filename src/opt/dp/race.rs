@@ -13,18 +13,19 @@
 //! I²t limiter (`controller.breaker_heat_limit`) and judges the heat, so an underpriced heat shows
 //! up as a limiter that clips the current where the DP did not plan it, and a slower race.
 //!
-//! **The prices are shared by the attacks.** The charge is one budget for the whole race (the SOC
-//! carries over and only the end's reserve is judged), so the relaxed problem has one price for
-//! it; the breaker's slow node carries about `e^{−(lap + rest)/τ₂}` (≈ 0.17 on kv40) of an attack's
-//! heat into the next, so the heat is nearly an attack's own, and the attacks, all on the same
-//! lap, face the same trade of time against `∫ k² dt`. Two shared prices keep the outer search at
-//! two dimensions.
+//! **The prices.** One heat price for every attack (the slow node keeps about
+//! `e^{−(lap + rest)/τ₂}` ≈ 0.17 of an attack's heat over a rest, so the heat is nearly an
+//! attack's own, and every attack drives the same lap), and one charge price, the charge being
+//! one budget for the race, split across the attacks by a tilt ([`RacePrices`]): a coulomb drawn
+//! early also lowers the voltage of every later stage, so its shadow price is higher early.
+//! Besides the price, the one-attack DP applies the controller's I²t limiter at the breaker's
+//! state along the solution (`Problem::limiter_cap_a`), as the simulator does.
 //!
-//! **The outer search.** For each heat price of a short list, the charge price is found by
-//! bisection (on a log scale) as the smallest that leaves the DP's chain of attacks at the SOC
-//! reserve plus a margin; every price pair tried is exported ([`race_strategy`]) and raced in the
-//! ordinary race simulator (the race rules: rests, carried SOC and heat, reserve, no trip), and the
-//! fastest race that counts is kept.
+//! **The outer search** ([`RaceDp::search`]): a scan of charge and heat prices, then a compass
+//! search from the best; every price set tried is raced in the ordinary race simulator (the race
+//! rules: rests, carried SOC and heat, reserve, no trip), each attack with its own exported
+//! strategy, and the fastest race that counts is kept. [`race_strategy`] projects the attacks
+//! into one strategy file (which shares one cap profile between attacks).
 
 use super::export::{ExportSettings, to_strategy};
 use super::rules::{ShiftRules, solve_lap_with_rules};
