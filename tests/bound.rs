@@ -1070,6 +1070,8 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
     let rules = kv40_rules(&sc, AttackStart::Standing);
     let mut s = BoundSettings::for_race(&sc.car, &sc.sim, &rules, 8.0, 0.0);
     s.grid_step_m = 20.0;
+    // As `evlap optimise` tightens: unrefined solves first.
+    s.kkt_refinement = false;
     let root = BoundProblem::new(&sc.car, &sc.track, &s).unwrap();
     let races = counted_races(&sc, &rules, &root.checkpoints());
     assert!(races.len() >= 4, "only {} plans count", races.len());
@@ -1085,6 +1087,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         checkpoint_stride: 8,
         first_cap: cap / plain,
         until: None,
+        stop_by: None,
     };
     let tb = tightened_bound(&sc.car, &sc.track, &root, &wide, &|_, _| {})
         .unwrap()
@@ -1120,6 +1123,7 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         checkpoint_stride: 8,
         first_cap: 1.03,
         until: None,
+        stop_by: None,
     };
     let tb = tightened_bound(&sc.car, &sc.track, &root, &near, &|_, _| {})
         .unwrap()
@@ -1143,4 +1147,45 @@ fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightenin
         .unwrap()
         .unwrap();
     assert_eq!((tl.solves, tl.time_s), (1, tb.untightened_s));
+
+    // An end already passed stops every solve of the trial at once: no floor and no conclusion,
+    // and the untightened bound stands.
+    let stopped = TightenSettings {
+        stop_by: Some(std::time::Instant::now()),
+        ..near
+    };
+    let ts = tightened_bound(&sc.car, &sc.track, &root, &stopped, &|_, _| {})
+        .unwrap()
+        .unwrap();
+    assert_eq!(ts.time_s, tb.untightened_s);
+    assert!(ts.solves > 1, "{} solves", ts.solves);
+}
+
+/// Unrefined solves (refined again only when they do not end solved) end at the same tolerances:
+/// the lap bound and a least charge agree with the refined solver's to the solver's gap.
+#[test]
+fn unrefined_solves_agree_with_refined_ones_to_the_tolerance() {
+    let sc = common::shipped("kv40-race.toml");
+    let mut s = BoundSettings::for_lap(&sc.car, &sc.sim, &sc.start, false);
+    s.grid_step_m = 20.0;
+    let solve = |refine: bool| {
+        let mut s = s.clone();
+        s.kkt_refinement = refine;
+        let p = BoundProblem::new(&sc.car, &sc.track, &s).unwrap();
+        let r = p.solve().unwrap();
+        assert_eq!(r.status, BoundStatus::Solved);
+        let c = p.checkpoints().len() / 2;
+        (
+            r.time_s().unwrap(),
+            p.least_checkpoint_charge_c(c).unwrap().unwrap(),
+        )
+    };
+    let (t_ref, q_ref) = solve(true);
+    let (t, q) = solve(false);
+    eprintln!("refined {t_ref} s, {q_ref} C; unrefined {t} s, {q} C");
+    let tol = 10.0 * evlap::opt::bound::SOLVER_GAP;
+    assert!((t - t_ref).abs() <= tol * t_ref, "{t} against {t_ref} s");
+    // The least charge's objective is small in the solver's units (0.1–1 on the race), so its
+    // absolute gap of 1e-6 is up to about 1e-5 of it, on each of the two solves.
+    assert!((q - q_ref).abs() <= 1e-3 * q_ref, "{q} against {q_ref} C");
 }

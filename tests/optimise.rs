@@ -51,7 +51,26 @@ fn summary(dir: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     v.as_object_mut().unwrap().remove("wall_time_s");
+    v.as_object_mut().unwrap().remove("phase_s");
     v
+}
+
+/// The phases of a run's summary (`phase_s`): name, start and wall time, s.
+fn phases(dir: &Path) -> Vec<(String, f64, f64)> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    v["phase_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["phase"].as_str().unwrap().to_string(),
+                p["start_s"].as_f64().unwrap(),
+                p["wall_s"].as_f64().unwrap(),
+            )
+        })
+        .collect()
 }
 
 #[test]
@@ -63,6 +82,32 @@ fn same_seed_same_result_and_race_reproduces_it() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     assert_eq!(summary(&a), summary(&b));
+    // Where the time went: the bounds (the tightening beside the search), the search's phases.
+    let p = phases(&a);
+    let names: Vec<&str> = p.iter().map(|(n, _, _)| n.as_str()).collect();
+    for want in [
+        "bound: plain (10 m grid)",
+        "bound: battery-aware",
+        "search: swarm",
+    ] {
+        assert!(names.contains(&want), "{want} missing from {names:?}");
+    }
+    assert!(
+        names.iter().any(|n| n.starts_with("bound: tightening")),
+        "{names:?}"
+    );
+    let wall = serde_json::from_str::<serde_json::Value>(
+        &std::fs::read_to_string(a.join("summary.json")).unwrap(),
+    )
+    .unwrap()["wall_time_s"]
+        .as_f64()
+        .unwrap();
+    for (n, start, w) in &p {
+        assert!(
+            *start >= 0.0 && *w >= 0.0 && start + w <= wall + 1e-6,
+            "{n}: {start} + {w} > {wall}"
+        );
+    }
     let strategy = std::fs::read_to_string(a.join("best_strategy.toml")).unwrap();
     assert_eq!(
         strategy,

@@ -115,38 +115,47 @@ pub fn race_bound(
 pub const RACE_GRID_M: f64 = 10.0;
 
 /// The bound for `rules` tightened by the charge floors of fast races
-/// ([`evlap::opt::bound::tighten`]) on a 20 m grid, after at most `solves` solves; valid for
-/// every strategy of `space`. `None` when the program does not solve or no trial fits.
+/// ([`evlap::opt::bound::tighten`]) on a 20 m grid, after at most `solves` solves, with no
+/// trial started after `until` and every solve stopped by `stop_by`; valid for every strategy of
+/// `space`. `None` when the program does not solve or no trial fits.
 pub fn tightened_bound(
     sc: &Scenario,
     rules: &evlap::sim::race::RaceRules,
     space: &StrategySpace,
     solves: usize,
     until: Option<std::time::Instant>,
+    stop_by: Option<std::time::Instant>,
+    phases: &super::phases::Phases,
 ) -> anyhow::Result<Option<evlap::opt::bound::tighten::TightenedBound>> {
     use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
     let mut settings = race_bound_settings(sc, rules, space);
     let (grid_m, solves) = tighten_grid(solves);
     settings.grid_step_m = grid_m;
+    // Unrefined first: a third less work, the same tolerances (docs/pipeline.md).
+    settings.kkt_refinement = false;
     let root = evlap::opt::bound::BoundProblem::new(&sc.car, &sc.track, &settings)?;
     let ts = TightenSettings {
         until,
+        stop_by,
         ..TightenSettings::within(solves, root.checkpoints().len())
     };
     if ts.trials == 0 {
         return Ok(None);
     }
-    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let report = |b: f64, n: usize| {
-        if tty {
-            eprint!("\r  tightening the bound: {b:.1} s after {n} solves   ");
-        }
+    // One phase per trial (the first is the untightened solve), from the progress reports.
+    let last = std::sync::Mutex::new((std::time::Instant::now(), 0usize));
+    let report = |_: f64, n: usize| {
+        let mut l = last.lock().expect("trial lock");
+        phases.since(
+            format!(
+                "bound: tightening, solves {}–{n} ({grid_m:.0} m grid)",
+                l.1 + 1
+            ),
+            l.0,
+        );
+        *l = (std::time::Instant::now(), n);
     };
-    let r = tightened_bound(&sc.car, &sc.track, &root, &ts, &report)?;
-    if tty {
-        eprintln!();
-    }
-    Ok(r)
+    Ok(tightened_bound(&sc.car, &sc.track, &root, &ts, &report)?)
 }
 
 /// The battery-aware bound (`evlap::opt::dp::bound`) for `rules`, valid for every strategy of

@@ -33,6 +33,7 @@ mod motor_map;
 mod optimise;
 mod output;
 mod pareto;
+mod phases;
 mod progress;
 mod race;
 mod robust;

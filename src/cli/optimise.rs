@@ -16,6 +16,8 @@ use evlap::sim::race::RaceRules;
 use serde::{Deserialize, Serialize};
 
 use super::common::{self, Bar};
+use super::phases::Phases;
+use evlap::opt::bound::tighten::TightenedBound;
 
 /// Which time to minimise.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -64,8 +66,9 @@ pub struct Args {
     /// What to minimise.
     #[arg(long, value_enum, default_value_t = Objective::Race, conflicts_with = "resume")]
     objective: Objective,
-    /// Wall-clock budget of the whole run, e.g. 90s, 10m, 8h: the lower bound's solves first
-    /// (see --bound-solves), then the search in the time they leave.
+    /// Wall-clock budget of the whole run, e.g. 90s, 10m, 8h: the plain lower bound first (its
+    /// solution seeds the search), then the search in the time it leaves, with the bound's
+    /// tightening (see --bound-solves) beside it.
     #[arg(long, value_parser = common::parse_duration, conflicts_with = "resume")]
     time: Option<std::time::Duration>,
     /// Evaluation budget (candidate races).
@@ -186,11 +189,42 @@ impl Shifts {
 #[derive(Serialize, Deserialize)]
 struct BoundCache {
     plain: evlap::opt::bound::BoundResult,
-    tightened: Option<evlap::opt::bound::tighten::TightenedBound>,
+    /// The bounds solved beside the search (`None`: the run stopped before they were).
+    rest: Option<BoundRest>,
+    /// Wall time of the run's sessions before their searches, s.
+    wall_s: f64,
+}
+
+/// The bounds that only raise the reported bound: solved beside the search.
+#[derive(Clone, Serialize, Deserialize)]
+struct BoundRest {
+    tightened: Option<TightenedBound>,
     /// The battery-aware bound (`evlap::opt::dp::bound`), s.
     battery_s: Option<f64>,
-    /// Wall time of the first session up to the end of the bound, s.
+}
+
+/// Writes the bound of a run to its checkpoint folder.
+fn write_bound(
+    path: &std::path::Path,
+    plain: &evlap::opt::bound::BoundResult,
+    rest: Option<&BoundRest>,
     wall_s: f64,
+) -> anyhow::Result<()> {
+    #[derive(Serialize)]
+    struct Ref<'a> {
+        plain: &'a evlap::opt::bound::BoundResult,
+        rest: Option<&'a BoundRest>,
+        wall_s: f64,
+    }
+    if let Some(dir) = path.parent() {
+        create_dir(dir)?;
+    }
+    let bytes = bincode::serialize(&Ref {
+        plain,
+        rest,
+        wall_s,
+    })?;
+    Ok(run_folder::write_checkpoint(path, &bytes)?)
 }
 
 /// The bound's file in a run's checkpoint folder.
@@ -249,6 +283,9 @@ struct Summary<'a> {
     improvement_over_baseline_s: Option<f64>,
     swarm_stop: String,
     wall_time_s: f64,
+    /// This session's phases: start and wall time, s (docs/pipeline.md; the bound's tightening
+    /// runs beside the search).
+    phase_s: Vec<super::phases::Phase>,
     #[serde(skip_serializing_if = "Option::is_none")]
     robust: Option<super::robust::RobustSummary>,
 }
@@ -433,57 +470,86 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    // The first session's bound time, when this session read its bound back.
+    // The first sessions' time before their searches, when this session read the bound back.
     let earlier_bound_s = cached.as_ref().map_or(0.0, |c| c.wall_s);
-    let BoundCache {
-        plain: bound,
-        tightened,
-        battery_s,
-        ..
-    } = match cached {
-        Some(c) => c,
+    let phases = Phases::new(t0);
+    // The plain bound comes first: its solution seeds the search. The tightening and the
+    // battery-aware bound only raise the reported bound, so they run beside the search (unless
+    // --gap needs the best bound to stop it), and the run folder keeps the plain bound at once.
+    let (bound, rest) = match cached {
+        Some(c) => (c.plain, c.rest),
         None => {
             if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
                 eprintln!("computing the lower bound …");
             }
-            let plain = common::race_bound(&sc, &rules, &space)?;
-            let tightened = if plain.time_s().is_some() {
-                // With a time budget the tightening starts no trial after half of it.
-                let until = settings
-                    .time_s
-                    .map(|s| t0 + std::time::Duration::from_secs_f64(BOUND_SHARE * s));
-                common::tightened_bound(&sc, &rules, &space, settings.bound_solves, until)?
-            } else {
-                None
-            };
-            let known = [plain.time_s(), tightened.as_ref().map(|p| p.time_s)]
-                .into_iter()
-                .flatten()
-                .reduce(f64::max);
-            let battery_s = common::battery_bound(&sc, &rules, &space, known)?;
-            let c = BoundCache {
-                plain,
-                tightened,
-                battery_s,
-                wall_s: t0.elapsed().as_secs_f64(),
-            };
-            create_dir(&out.join("checkpoint"))?;
-            run_folder::write_checkpoint(&bound_file, &bincode::serialize(&c)?)?;
-            c
+            let plain = phases.time("bound: plain (10 m grid)", || {
+                common::race_bound(&sc, &rules, &space)
+            })?;
+            write_bound(&bound_file, &plain, None, t0.elapsed().as_secs_f64())?;
+            (plain, None)
         }
     };
-    let plain_s = bound.time_s();
-    // The reported bound is the best of the convex bounds and the battery-aware one.
-    let bound_s = [plain_s, tightened.as_ref().map(|p| p.time_s), battery_s]
-        .into_iter()
-        .flatten()
-        .reduce(f64::max);
+    // With a time budget the tightening starts no trial after half of it, and its solves stop
+    // at its end (those of a first session: a resumed one has what the budget left it).
+    let at = |share: f64| {
+        settings.time_s.map(|s| {
+            t0 + std::time::Duration::from_secs_f64((share * s - earlier_bound_s).max(0.0))
+        })
+    };
+    let (until, end) = (at(BOUND_SHARE), at(1.0));
+    // The tightening and the battery-aware bound, kept in the run folder with `wall_s`, the
+    // time before the search (`None`: now, when they run before it).
+    let rest_of_bound = |wall_s: Option<f64>| -> anyhow::Result<BoundRest> {
+        let tightened = if bound.time_s().is_some() {
+            common::tightened_bound(
+                &sc,
+                &rules,
+                &space,
+                settings.bound_solves,
+                until,
+                end,
+                &phases,
+            )?
+        } else {
+            None
+        };
+        let known = [bound.time_s(), tightened.as_ref().map(|p| p.time_s)]
+            .into_iter()
+            .flatten()
+            .reduce(f64::max);
+        let battery_s = phases.time("bound: battery-aware", || {
+            common::battery_bound(&sc, &rules, &space, known)
+        })?;
+        let r = BoundRest {
+            tightened,
+            battery_s,
+        };
+        let wall_s = wall_s.unwrap_or_else(|| earlier_bound_s + t0.elapsed().as_secs_f64());
+        write_bound(&bound_file, &bound, Some(&r), wall_s)?;
+        Ok(r)
+    };
+    let rest = match rest {
+        None if settings.gap.is_some() => Some(rest_of_bound(None)?),
+        r => r,
+    };
+    // The bound the search starts with: all of it, or the plain bound while the rest is solved.
+    let search_bound_s = [
+        bound.time_s(),
+        rest.as_ref()
+            .and_then(|r| r.tightened.as_ref().map(|t| t.time_s)),
+        rest.as_ref().and_then(|r| r.battery_s),
+    ]
+    .into_iter()
+    .flatten()
+    .reduce(f64::max);
+    // What this run spent before its search (a resumed run's time budget counts it).
+    let before_search_s = earlier_bound_s + t0.elapsed().as_secs_f64();
     // A time budget is the whole run's, the bound's solves included: this session's time so far
     // (`t0`), and the first session's bound when it was read back.
     let search_budget_s = settings
         .time_s
         .map(|s| (s - earlier_bound_s - t0.elapsed().as_secs_f64()).max(0.0));
-    let bar = Bar::new(settings.evals, settings.time_s, bound_s).started_at(t0);
+    let bar = Bar::new(settings.evals, settings.time_s, search_bound_s).started_at(t0);
     let shift = &sc.strategy.shift;
     let thresholds = format!(
         "{:.0}/{:.0} rpm",
@@ -496,7 +562,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         // polish are of that); a resumed run's earlier sessions count with the search's clock.
         time_budget: search_budget_s.map(std::time::Duration::from_secs_f64),
         gap_tolerance: settings.gap,
-        bound_s,
+        bound_s: search_bound_s,
         checkpoint_dir: Some(out.join("checkpoint")),
         ..SearchSettings::evaluations(settings.seed, 0)
     };
@@ -518,17 +584,44 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         Vec::new()
     };
-    let found = optimise_seeded(
-        &common::race_problem(&sc, rules, space, &bar),
-        shift,
-        &search_settings,
-        Start {
-            search_anyway: false,
-            bound: bound.solution.as_ref(),
-        },
-        &dp_seeds,
-        &evlap::opt::evaluator::InProcess,
-    )?;
+    let search_start = Instant::now();
+    let search = || {
+        let found = optimise_seeded(
+            &common::race_problem(&sc, rules, space.clone(), &bar),
+            shift,
+            &search_settings,
+            Start {
+                search_anyway: false,
+                bound: bound.solution.as_ref(),
+            },
+            &dp_seeds,
+            &evlap::opt::evaluator::InProcess,
+        );
+        (found, Instant::now())
+    };
+    let ((found, search_end), rest) = match rest {
+        Some(r) => (search(), r),
+        None => std::thread::scope(|scope| -> anyhow::Result<_> {
+            let solving = scope.spawn(|| rest_of_bound(Some(before_search_s)));
+            let (found, end) = search();
+            let rest = solving.join().expect("the bound's thread panicked")?;
+            if end.elapsed().as_secs_f64() > 0.05 {
+                phases.since("waiting for the bound after the search", end);
+            }
+            Ok(((found, end), rest))
+        })?,
+    };
+    let found = found?;
+    let BoundRest {
+        tightened,
+        battery_s,
+    } = rest;
+    let plain_s = bound.time_s();
+    // The reported bound is the best of the convex bounds and the battery-aware one.
+    let bound_s = [plain_s, tightened.as_ref().map(|p| p.time_s), battery_s]
+        .into_iter()
+        .flatten()
+        .reduce(f64::max);
     bar.finish();
     let Optimised {
         strategy,
@@ -543,6 +636,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             return Err(infeasible(&sc, &settings, &rules, &closest, &bound));
         }
     };
+    phases.search(&log, search_start);
+    // From the search's last batch to its end: the scalar re-run of the best.
+    let last_row = search_start
+        + std::time::Duration::from_secs_f64(
+            log.convergence
+                .last()
+                .map_or(0.0, |r| r.elapsed_s - log.elapsed_before_s)
+                .max(0.0),
+        );
+    phases.push(
+        "search: scalar re-run of the best",
+        phases.at(last_row),
+        search_end.saturating_duration_since(last_row).as_secs_f64(),
+    );
+    let outputs_start = Instant::now();
     let note = format!(
         "evlap optimise --objective {} --seed {} on {}: {} ({})",
         settings.objective.name(),
@@ -612,13 +720,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .feasible()
             .then_some(baseline.outcome.total_time_s - outcome.total_time_s),
         swarm_stop: swarm_stop.clone(),
-        wall_time_s: log.elapsed_before_s + t0.elapsed().as_secs_f64(),
+        wall_time_s: 0.0,
+        phase_s: Vec::new(),
         robust,
     };
-    common::json(&out, "summary.json", &summary)?;
     // Pictures (issue 6): one per attack trace, and the convergence.
     common::plot_race(&out, &sc, &runs, a.plots)?;
     common::plot_convergence(&out, &sc, settings.objective.name(), a.plots)?;
+    phases.since(
+        "outputs (files, plots, the robust search if any)",
+        outputs_start,
+    );
+    let summary = Summary {
+        wall_time_s: log.elapsed_before_s + t0.elapsed().as_secs_f64(),
+        phase_s: phases.list(),
+        ..summary
+    };
+    common::json(&out, "summary.json", &summary)?;
+    eprint!("{}", phases.table());
 
     println!(
         "{} — {} objective, seed {}",

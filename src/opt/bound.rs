@@ -190,7 +190,7 @@ pub use limits::RelaxedCar;
 pub use problem::ChargeBox;
 pub use result::{AttackBound, BoundResult, BoundSolution, BoundStatus};
 pub use settings::{BoundSettings, BoundStart};
-pub use solve::BIND_ELASTICITY;
+pub use solve::{BIND_ELASTICITY, SOLVER_GAP};
 
 /// Bad input to the bound (solver outcomes are data: see [`BoundStatus`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -312,7 +312,7 @@ impl BoundProblem {
         let t0 = Instant::now();
         let mut s = solve::solver(self)?;
         let setup = self.build_time_s + t0.elapsed().as_secs_f64();
-        Ok(solve::run(self, &mut s, self.energy_budget_j(), setup))
+        solve::run(self, &mut s, self.energy_budget_j(), setup)
     }
 
     /// Solves for each energy budget in `budgets_j` (J), reusing one solver: only the budget row
@@ -337,7 +337,7 @@ impl BoundProblem {
             b[row] = e / scale;
             s.update_b(&b)
                 .map_err(|err| BoundError::Update(err.to_string()))?;
-            out.push(solve::run(self, &mut s, e, setup));
+            out.push(solve::run(self, &mut s, e, setup)?);
             setup = 0.0;
         }
         Ok(out)

@@ -66,6 +66,15 @@ pub struct BoundSettings {
     pub max_iterations: u32,
     /// Solver time limit, s.
     pub solver_time_limit_s: f64,
+    /// Refine every linear solve of the interior-point method (clarabel's default). Without it a
+    /// solve runs unrefined first, at the same tolerances, and again refined only if it does not
+    /// end solved: a third less work on kv40's race, and a bound that moves only within the
+    /// solver's tolerance (docs/pipeline.md).
+    pub kkt_refinement: bool,
+    /// Every solve stops by this instant at the latest (its time limit is what is left when it
+    /// starts; `None`: only `solver_time_limit_s`).
+    #[serde(skip)]
+    pub solver_deadline: Option<std::time::Instant>,
 }
 
 impl BoundSettings {
@@ -90,6 +99,8 @@ impl BoundSettings {
             cutoff_lines: 4,
             max_iterations: 200,
             solver_time_limit_s: f64::INFINITY,
+            kkt_refinement: true,
+            solver_deadline: None,
         }
     }
 

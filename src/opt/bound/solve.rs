@@ -33,21 +33,32 @@ impl BoundStatus {
 /// Absolute and relative duality gap at which a solve counts as solved.
 pub const SOLVER_GAP: f64 = 1e-6;
 
-fn settings(p: &BoundProblem) -> Result<DefaultSettings<f64>, BoundError> {
+fn settings(p: &BoundProblem, refine: bool) -> Result<DefaultSettings<f64>, BoundError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         // Data updates (the budget sweep) need the problem as given.
         .presolve_enable(false)
         .max_iter(p.settings.max_iterations)
-        .time_limit(p.settings.solver_time_limit_s)
+        .time_limit(time_limit_s(p))
         // A duality gap of 1e-6 (clarabel's default 1e-8) is far below every modelling margin
         // (a millisecond on a race), and the program often stalls below it: at 1e-7 kv40's race
         // under the rules on a 10 m grid ended "almost solved" after 51 iterations, at 1e-6 it
         // is solved after 44 at the same bound (1303.3 s).
         .tol_gap_abs(SOLVER_GAP)
         .tol_gap_rel(SOLVER_GAP)
+        .iterative_refinement_enable(refine)
         .build()
         .map_err(|e| BoundError::Solver(e.to_string()))
+}
+
+/// A solve's time limit, s: the settings', or what is left until their deadline if that is less.
+fn time_limit_s(p: &BoundProblem) -> f64 {
+    let left_s = p.settings.solver_deadline.map_or(f64::INFINITY, |d| {
+        d.saturating_duration_since(Instant::now())
+            .as_secs_f64()
+            .max(1e-3)
+    });
+    p.settings.solver_time_limit_s.min(left_s)
 }
 
 /// A solver set up for the problem.
@@ -58,8 +69,38 @@ pub(crate) fn solver(p: &BoundProblem) -> Result<DefaultSolver<f64>, BoundError>
 /// A solver for the problem's constraints with the linear cost `q` instead of the time.
 fn solver_with_cost(p: &BoundProblem, q: &[f64]) -> Result<DefaultSolver<f64>, BoundError> {
     let d = &p.program.data;
-    DefaultSolver::new(&d.p, q, &d.a, &d.b, &d.cones, settings(p)?)
+    let refine = p.settings.kkt_refinement;
+    DefaultSolver::new(&d.p, q, &d.a, &d.b, &d.cones, settings(p, refine)?)
         .map_err(|e| BoundError::Solver(e.to_string()))
+}
+
+/// Solves with `solver`. Without [`BoundSettings::kkt_refinement`](super::BoundSettings) the
+/// first solve does not refine the KKT system's solves: on kv40's race that is about a third less
+/// work for about one more interior-point iteration, and it ends at the same tolerances (the
+/// solver's residuals and gap are its iterates', refined or not). A solve that does not end
+/// solved (or stopped by its time limit) runs again with refinement (clarabel's default), so that
+/// every other outcome (almost solved, infeasible, stalled) is the refined solver's.
+pub(crate) fn solve_refining(
+    p: &BoundProblem,
+    solver: &mut DefaultSolver<f64>,
+) -> Result<(), BoundError> {
+    solver.solve();
+    // A solve stopped by its time limit would stop again: it gives no result either way.
+    let done = matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::MaxTime
+    );
+    if !p.settings.kkt_refinement && !done {
+        solver
+            .update_settings(settings(p, true)?)
+            .map_err(|e| BoundError::Solver(e.to_string()))?;
+        solver.solve();
+        // The next solve on this solver (a budget sweep) starts unrefined again.
+        solver
+            .update_settings(settings(p, false)?)
+            .map_err(|e| BoundError::Solver(e.to_string()))?;
+    }
+    Ok(())
 }
 
 /// The least cumulative charge, C, any point of the program draws by checkpoint `c`
@@ -75,7 +116,7 @@ pub(crate) fn least_checkpoint_charge(
     let mut q = vec![0.0; p.program.data.q.len()];
     q[l.checkpoint(c).0] = 1.0;
     let mut s = solver_with_cost(p, &q)?;
-    s.solve();
+    solve_refining(p, &mut s)?;
     match BoundStatus::of(s.solution.status) {
         // The lesser of the primal and the dual objective: the dual one is below the optimum
         // (weak duality) when the solve stops short of full accuracy.
@@ -99,11 +140,11 @@ pub(crate) fn run(
     solver: &mut DefaultSolver<f64>,
     energy_budget_j: f64,
     setup_s: f64,
-) -> BoundResult {
+) -> Result<BoundResult, BoundError> {
     // A ceiling that falls to zero after the start leaves no race that finishes: infeasible
     // without a solve (the solver's own certificate is fragile on such programs).
     if p.grid.stuck_at_m.is_some() {
-        return BoundResult {
+        return Ok(BoundResult {
             status: BoundStatus::Infeasible,
             solution: None,
             energy_budget_j,
@@ -114,16 +155,16 @@ pub(crate) fn run(
             iterations: 0,
             variables: p.program.layout.len(),
             constraints: p.program.data.b.len(),
-        };
+        });
     }
     let t0 = Instant::now();
-    solver.solve();
+    solve_refining(p, solver)?;
     let wall = t0.elapsed().as_secs_f64();
     let sol = &solver.solution;
     let status = BoundStatus::of(sol.status);
     let solution = matches!(status, BoundStatus::Solved | BoundStatus::AlmostSolved)
         .then(|| read(p, &p.program, &sol.x, &sol.z, energy_budget_j));
-    BoundResult {
+    Ok(BoundResult {
         status,
         solution,
         energy_budget_j,
@@ -134,7 +175,7 @@ pub(crate) fn run(
         iterations: sol.iterations,
         variables: p.program.layout.len(),
         constraints: p.program.data.b.len(),
-    }
+    })
 }
 
 fn read(p: &BoundProblem, pr: &Program, x: &[f64], z: &[f64], budget_j: f64) -> BoundSolution {

@@ -17,8 +17,9 @@
 //! `T_f` falls as `T` rises, and the best `T` is the crossing `T_f(T) = T`, bracketed between
 //! the untightened bound and `T_f` of the first trial and bisected for a fixed number of trials,
 //! so that the result does not depend on the machine. Only a run with a wall-clock budget sets a
-//! deadline (`until`), after which no further trial starts: the bound so far stays valid, and is
-//! looser on a slower machine.
+//! deadline (`until`), after which no further trial starts, and an end (`stop_by`) at which the
+//! solves of a trial under way stop: the bound so far stays valid, and is looser on a slower
+//! machine.
 
 use rayon::prelude::*;
 
@@ -41,6 +42,10 @@ pub struct TightenSettings {
     /// No trial starts after this instant (`None`: every trial runs).
     #[serde(skip)]
     pub until: Option<std::time::Instant>,
+    /// Every trial's solves stop by this instant (the solver's time limit; `None`: no limit). A
+    /// solve stopped gives no floor, or no conclusion at its cap: the bound so far stays valid.
+    #[serde(skip)]
+    pub stop_by: Option<std::time::Instant>,
 }
 
 impl Default for TightenSettings {
@@ -51,6 +56,7 @@ impl Default for TightenSettings {
             checkpoint_stride: 4,
             first_cap: 1.03,
             until: None,
+            stop_by: None,
         }
     }
 }
@@ -137,8 +143,13 @@ fn trial(
         max_time_s: Some(cap_s),
         ..ChargeBox::default()
     };
+    // Every solve of the trial stops by `stop_by`.
+    let limited = || BoundSettings {
+        solver_deadline: ts.stop_by.or(settings.solver_deadline),
+        ..settings.clone()
+    };
     for _ in 0..ts.rounds {
-        let p = BoundProblem::in_box(car, track, settings, &cbox)?;
+        let p = BoundProblem::in_box(car, track, &limited(), &cbox)?;
         let k = p.checkpoints().len();
         let points = ts.points(k);
         *solves += points.len();
@@ -160,7 +171,7 @@ fn trial(
     let floors = cbox.lower_c.clone();
     cbox.max_time_s = None;
     *solves += 1;
-    let r = BoundProblem::in_box(car, track, settings, &cbox)?.solve()?;
+    let r = BoundProblem::in_box(car, track, &limited(), &cbox)?.solve()?;
     Ok(if r.status == BoundStatus::Infeasible {
         Trial::Empty
     } else {
