@@ -7,6 +7,7 @@ use evlap::model::Car;
 use evlap::model::profile::Profile;
 use evlap::model::track::Track;
 use evlap::opt::dp::export::{ExportSettings, to_strategy};
+use evlap::opt::dp::seed::seed_settings;
 use evlap::opt::dp::{DpSettings, solve_lap};
 use evlap::sim::race::run_race;
 
@@ -90,11 +91,8 @@ fn the_free_shift_dp_is_not_slower_than_simulated_races_and_its_strategy_races()
     // Kv40 race car, one standing lap, cap 5 A: the DP relaxes the simulator's shift rules (any
     // gear at any time, no pause), so every race the simulator drives at that cap is slower.
     let sc = common::shipped("kv40-race.toml");
-    let mut s = DpSettings::new(&sc.car, 1.0, sc.sim.dt_s);
+    let mut s = seed_settings(&sc.car, 1.0, sc.sim.dt_s);
     s.cap_a = 5.0;
-    s.stage_m = 5.0;
-    s.speed_step_mps = 0.2;
-    s.levels = 10;
     s.max_iterations = 1;
     let sol = solve_lap(&sc.car, &sc.track, &s).unwrap();
     let rules = sc.lap_rules();
@@ -329,11 +327,7 @@ fn small_race() -> (Car, Track, evlap::sim::race::RaceRules, RaceDpSettings) {
     let sc = common::shipped("kv40-race.toml");
     let mut car = sc.car.clone();
     car.params.cell_capacity_ah = 0.3;
-    let mut dp = DpSettings::new(&car, 1.0, sc.sim.dt_s);
-    dp.stage_m = 5.0;
-    dp.speed_step_mps = 0.2;
-    dp.levels = 10;
-    dp.max_iterations = 2;
+    let mut dp = seed_settings(&car, 1.0, sc.sim.dt_s);
     dp.cap_a = 9.2;
     let settings = RaceDpSettings {
         dp,

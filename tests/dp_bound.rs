@@ -9,6 +9,7 @@ use evlap::model::track::Track;
 use evlap::opt::bound::{BoundSettings, BoundStart};
 use evlap::opt::dp::bound::{BatteryBound, BatteryBoundSettings, battery_bound};
 use evlap::opt::dp::export::{ExportSettings, to_strategy};
+use evlap::opt::dp::seed::seed_settings;
 use evlap::opt::dp::{DpSettings, solve_lap};
 use evlap::sim::Kernel;
 use evlap::sim::race::run_race;
@@ -54,11 +55,8 @@ fn the_battery_bound_is_below_every_simulated_lap() {
     let race = |st: &[evlap::sim::Strategy<evlap::model::shift::ThresholdShift>]| {
         run_race(&sc.car, &sc.track, &sc.kernel(), &sc.car.params, st, &rules).1
     };
-    let mut ds = DpSettings::new(&sc.car, 1.0, sc.sim.dt_s);
+    let mut ds = seed_settings(&sc.car, 1.0, sc.sim.dt_s);
     ds.cap_a = 5.0;
-    ds.stage_m = 5.0;
-    ds.speed_step_mps = 0.2;
-    ds.levels = 10;
     ds.max_iterations = 1;
     let sol = solve_lap(&sc.car, &sc.track, &ds).unwrap();
     let dp = to_strategy(
