@@ -33,6 +33,7 @@ use super::solve::DpSolution;
 use super::{DpError, DpSettings, Prices, solve_lap};
 use crate::model::Car;
 use crate::model::shift::ThresholdShift;
+use crate::model::table::Table1;
 use crate::model::track::Track;
 use crate::sim::plan::{AttackPlan, RaceStrategy};
 use crate::sim::race::{AttackStart, RaceOutcome, RaceRules, run_race};
@@ -231,27 +232,20 @@ pub fn solve_attacks(
     Ok(out)
 }
 
-/// The speeds of `sol` (plus `margin`) at the distances `knots`, linear between its stage starts.
-fn target_at(sol: &DpSolution, knots: &[f64], margin: f64) -> Vec<f64> {
-    let st = &sol.stages;
-    let mut i = 0;
-    knots
+/// The speeds of `sol` (plus `margin`) at the distances `knots`: linear between its stage
+/// starts, and its last stage's speed from there to the lap's end `lap_m`.
+fn target_at(sol: &DpSolution, lap_m: f64, knots: &[f64], margin: f64) -> Vec<f64> {
+    let last = sol.stages[sol.stages.len() - 1];
+    let (mut distance_m, mut speed_mps): (Vec<f64>, Vec<f64>) = sol
+        .stages
         .iter()
-        .map(|&x| {
-            while i + 1 < st.len() && st[i + 1].distance_m <= x {
-                i += 1;
-            }
-            let v = match st.get(i + 1) {
-                Some(b) if x > st[i].distance_m => {
-                    let a = &st[i];
-                    let t = (x - a.distance_m) / (b.distance_m - a.distance_m);
-                    a.speed_mps + t * (b.speed_mps - a.speed_mps)
-                }
-                _ => st[i].speed_mps,
-            };
-            v + margin
-        })
-        .collect()
+        .map(|st| (st.distance_m, st.speed_mps))
+        .unzip();
+    distance_m.push(lap_m.max(last.distance_m + last.length_m));
+    speed_mps.push(last.speed_mps);
+    let speed = Table1::new("distance_m", distance_m, speed_mps)
+        .expect("the stages' starts rise along the lap and their speeds are finite");
+    knots.iter().map(|&x| speed.eval(x) + margin).collect()
 }
 
 /// The distance-weighted mean battery current of a solution, A.
@@ -284,7 +278,12 @@ pub fn race_strategy(
             } else {
                 1.0
             },
-            target_mps: Some(target_at(sol, &st.target.distance_m, e.target_margin_mps)),
+            target_mps: Some(target_at(
+                sol,
+                lap_m,
+                &st.target.distance_m,
+                e.target_margin_mps,
+            )),
         };
     }
     st
