@@ -204,6 +204,19 @@ struct BoundRest {
     battery_s: Option<f64>,
 }
 
+/// The reported bound, s: the best of the plain convex bound `plain_s` and, once solved, the
+/// tightened and the battery-aware ones.
+fn best_bound_s(plain_s: Option<f64>, rest: Option<&BoundRest>) -> Option<f64> {
+    [
+        plain_s,
+        rest.and_then(|r| r.tightened.as_ref().map(|t| t.time_s)),
+        rest.and_then(|r| r.battery_s),
+    ]
+    .into_iter()
+    .flatten()
+    .reduce(f64::max)
+}
+
 /// Writes the bound of a run to its checkpoint folder.
 fn write_bound(
     path: &std::path::Path,
@@ -534,15 +547,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         r => r,
     };
     // The bound the search starts with: all of it, or the plain bound while the rest is solved.
-    let search_bound_s = [
-        bound.time_s(),
-        rest.as_ref()
-            .and_then(|r| r.tightened.as_ref().map(|t| t.time_s)),
-        rest.as_ref().and_then(|r| r.battery_s),
-    ]
-    .into_iter()
-    .flatten()
-    .reduce(f64::max);
+    let search_bound_s = best_bound_s(bound.time_s(), rest.as_ref());
     // What this run spent before its search (a resumed run's time budget counts it).
     let before_search_s = earlier_bound_s + t0.elapsed().as_secs_f64();
     // A time budget is the whole run's, the bound's solves included: this session's time so far
@@ -614,16 +619,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         })?,
     };
     let found = found?;
+    let plain_s = bound.time_s();
+    let bound_s = best_bound_s(plain_s, Some(&rest));
     let BoundRest {
         tightened,
         battery_s,
     } = rest;
-    let plain_s = bound.time_s();
-    // The reported bound is the best of the convex bounds and the battery-aware one.
-    let bound_s = [plain_s, tightened.as_ref().map(|p| p.time_s), battery_s]
-        .into_iter()
-        .flatten()
-        .reduce(f64::max);
     bar.finish();
     let Optimised {
         strategy,
