@@ -9,7 +9,9 @@
 //! L7 cycle) with the time limit cut to a few thousand steps. One case in eight also runs the
 //! binary on the same files (`simulate`, `race` or `cycle`) and reads every result file back.
 //!
-//! `EVLAP_FUZZ_CASES` sets the number of cases (default 256; docs/validation.md, Fuzzing).
+//! `EVLAP_FUZZ_CASES` sets the number of cases (default 256) and `EVLAP_FUZZ_SEED` the random
+//! seed (default a fixed one, so that a CI run is reproducible; `random` draws a new one and the
+//! test prints it; docs/validation.md, Fuzzing).
 
 mod common;
 
@@ -22,7 +24,7 @@ use evlap::io::l7_scenario::L7Scenario;
 use evlap::io::strategy_file::{load_strategy, strategy_toml};
 use evlap::sim::plan::{AttackPlan, KnotProfile, RaceStrategy};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngSeed, TestRunner};
 
 /// Numbers a mutation puts in place of a number.
 const NUMBERS: &[&str] = &[
@@ -416,14 +418,33 @@ fn cases() -> u32 {
         .unwrap_or(256)
 }
 
+/// The seed CI runs with, so that its cases are the same on every machine and every run.
+const DEFAULT_SEED: u64 = 20_261_221;
+
+/// `EVLAP_FUZZ_SEED`: a number, or `random` for a seed drawn now (printed, to replay a failure).
+fn seed() -> u64 {
+    match std::env::var("EVLAP_FUZZ_SEED").as_deref() {
+        Err(_) => DEFAULT_SEED,
+        Ok("random") => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(DEFAULT_SEED, |d| d.as_nanos() as u64),
+        Ok(v) => v
+            .parse()
+            .unwrap_or_else(|_| panic!("EVLAP_FUZZ_SEED={v}: not a number nor `random`")),
+    }
+}
+
 #[test]
 fn hostile_input_never_panics_and_results_stay_finite() {
     let pristine = Pristine::new();
     let counter = AtomicUsize::new(0);
     let spawned = AtomicUsize::new(0);
     let [refused, ran, long] = [(); 3].map(|_| AtomicUsize::new(0));
+    let seed = seed();
+    eprintln!("fuzz: seed {seed} (EVLAP_FUZZ_SEED={seed} replays this run)");
     let mut runner = TestRunner::new(Config {
         cases: cases(),
+        rng_seed: RngSeed::Fixed(seed),
         failure_persistence: None,
         max_shrink_iters: 256,
         ..Config::default()
