@@ -1189,3 +1189,90 @@ fn unrefined_solves_agree_with_refined_ones_to_the_tolerance() {
     // absolute gap of 1e-6 is up to about 1e-5 of it, on each of the two solves.
     assert!((q - q_ref).abs() <= 1e-3 * q_ref, "{q} against {q_ref} C");
 }
+
+// ---------------------------------------------------------------------------------------------
+// The battery-aware floors in the convex program (the heat-aware piece of docs/dp_bound.md)
+
+use evlap::opt::dp::bound::{BatteryBoundSettings, ChargeFloors, floored_bound, later_bounds};
+
+#[test]
+fn the_battery_floors_hold_for_counted_races_within_their_cap_and_the_floored_bound_is_below() {
+    let sc = common::shipped("kv40-race.toml");
+    let rules = kv40_rules(&sc, AttackStart::Standing);
+    let mut s = BoundSettings::for_race(&sc.car, &sc.sim, &rules, 8.0, 0.0);
+    s.grid_step_m = 20.0;
+    s.kkt_refinement = false;
+    let root = BoundProblem::new(&sc.car, &sc.track, &s).unwrap();
+    let checkpoints = root.checkpoints();
+    let races = counted_races(&sc, &rules, &checkpoints);
+    assert!(races.len() >= 4, "only {} plans count", races.len());
+    let fastest = races.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+    let slowest = races.iter().map(|r| r.0).fold(0.0, f64::max);
+
+    // The later attacks' bounds lie below every counted race's later attacks.
+    let later = later_bounds(&sc.car, &sc.track, &s);
+    eprintln!("later attacks at least {later:.1?} s");
+    assert!(later[0] > later[1] && later[1] > 0.0 && later[2] == 0.0);
+    for p in race_plans(&sc) {
+        let (_, out) = run_race(
+            &sc.car,
+            &sc.track,
+            &sc.kernel(),
+            &sc.car.params,
+            &p.attack_strategies(),
+            &rules,
+        );
+        if out.feasible() {
+            for (a, &l) in later.iter().enumerate() {
+                let t: f64 = out.attacks[a + 1..].iter().map(|x| x.lap_time_s).sum();
+                assert!(
+                    l <= t,
+                    "attacks after {a}: bound {l} s above the race's {t} s"
+                );
+            }
+        }
+    }
+
+    // Floors at caps above some of the races: every race within a cap clears them.
+    let bs = BatteryBoundSettings {
+        checkpoint_m: 100.0,
+        speed_step_mps: 0.1,
+        soc_step: 0.005,
+        ..BatteryBoundSettings::default()
+    };
+    let floors = ChargeFloors::new(&sc.car, &sc.track, &s, &bs)
+        .unwrap()
+        .with_later(&later);
+    let mut within = 0;
+    for cap in [0.5 * (fastest + slowest), slowest] {
+        let f = floors.prior(cap, &checkpoints).unwrap().unwrap();
+        eprintln!("cap {cap:.1} s: floors {:.0?}", f);
+        assert!(f.iter().any(|&x| x > 0.0), "no floor at all");
+        for (t, q) in races.iter().filter(|r| r.0 <= cap) {
+            within += 1;
+            for (c, (&qc, &fc)) in q.iter().zip(&f).enumerate() {
+                assert!(
+                    qc >= fc - 1e-6,
+                    "a race of {t} s drew {qc} C by checkpoint {c}, below its floor {fc} C"
+                );
+            }
+        }
+    }
+    assert!(within >= 2, "no race within the caps");
+
+    // The convex program with those floors: above the plain bound, below every race.
+    let ts = TightenSettings {
+        trials: 3,
+        rounds: 0,
+        ..TightenSettings::default()
+    };
+    let fb = floored_bound(&sc.car, &sc.track, &root, &ts, &bs, &|_, _| {})
+        .unwrap()
+        .unwrap();
+    eprintln!(
+        "floored {:.1} s from {:.1} s in {} solves (fastest race {fastest:.1} s)",
+        fb.time_s, fb.untightened_s, fb.solves
+    );
+    assert!(fb.time_s > fb.untightened_s);
+    assert!(fb.time_s <= fastest);
+}

@@ -54,8 +54,14 @@ pub struct Args {
     /// `evlap::opt::bound::tighten`.
     #[arg(long, default_value_t = 0)]
     tighten_solves: usize,
-    /// Skip the battery-aware bound (`evlap::opt::dp::bound`); the reported bound is then the
-    /// convex one alone.
+    /// Also tighten the convex bound by the battery-aware bound's charge floors of fast races
+    /// (cheap: no charge solves), with this many bisection trials of one solve each on the same
+    /// grid, and print it (0: none). The tightening (--tighten-solves) runs its charge solves
+    /// inside these floors unless --no-battery-bound. See `evlap::opt::dp::bound::floored_bound`.
+    #[arg(long, default_value_t = 0)]
+    floor_trials: usize,
+    /// Skip the battery-aware bound (`evlap::opt::dp::bound`) and its floors; the reported bound
+    /// is then the convex one alone (or tightened by its own charge solves).
     #[arg(long)]
     no_battery_bound: bool,
     /// Print the result as JSON instead of text.
@@ -77,6 +83,9 @@ struct BoundReport<'a> {
     partition: Option<&'a evlap::opt::bound::partition::PartitionBound>,
     #[serde(skip_serializing_if = "Option::is_none")]
     tightened: Option<&'a evlap::opt::bound::tighten::TightenedBound>,
+    /// The convex bound with the battery-aware floors alone (`--floor-trials`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    floored: Option<&'a evlap::opt::bound::tighten::TightenedBound>,
     #[serde(skip_serializing_if = "Option::is_none")]
     battery: Option<&'a evlap::opt::dp::bound::BatteryBound>,
     /// The best of the bounds computed, s.
@@ -136,14 +145,41 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None
     };
 
+    use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
+    use evlap::opt::dp::bound::{BatteryBoundSettings, floored_bound};
+    // A car that cannot count has no battery-aware floors: the tightening then runs without.
+    let floored = |ts: &TightenSettings| match floored_bound(
+        &sc.car,
+        &sc.track,
+        &problem,
+        ts,
+        &BatteryBoundSettings::default(),
+        &|_, _| {},
+    ) {
+        Err(evlap::opt::bound::BoundError::Car(_)) if ts.rounds > 0 => {
+            tightened_bound(&sc.car, &sc.track, &problem, ts, &|_, _| {})
+        }
+        Err(evlap::opt::bound::BoundError::Car(_)) => Ok(None),
+        r => r,
+    };
     let tightened = if a.tighten_solves > 1 && r.solution.is_some() {
-        use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
         let ts = TightenSettings::within(a.tighten_solves, problem.checkpoints().len());
-        if ts.trials > 0 {
+        if ts.trials == 0 {
+            None
+        } else if a.no_battery_bound {
             tightened_bound(&sc.car, &sc.track, &problem, &ts, &|_, _| {})?
         } else {
-            None
+            floored(&ts)?
         }
+    } else {
+        None
+    };
+    let floors_only = if a.floor_trials > 0 && !a.no_battery_bound && r.solution.is_some() {
+        floored(&TightenSettings {
+            trials: a.floor_trials,
+            rounds: 0,
+            ..TightenSettings::default()
+        })?
     } else {
         None
     };
@@ -151,7 +187,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let battery = if a.no_battery_bound {
         None
     } else {
-        use evlap::opt::dp::bound::{BatteryBoundSettings, battery_bound};
+        use evlap::opt::dp::bound::battery_bound;
         // A car that cannot count at all has no battery-aware bound; the convex one says why.
         match battery_bound(&sc.car, &sc.track, &s, &BatteryBoundSettings::default()) {
             Ok(b) => Some(b),
@@ -166,6 +202,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         r.solution.as_ref().map(|x| x.total_time_s),
         partition.as_ref().map(|p| p.time_s),
         tightened.as_ref().map(|t| t.time_s),
+        floors_only.as_ref().map(|t| t.time_s),
         battery.as_ref().map(|b| b.time_s),
     ]
     .into_iter()
@@ -178,6 +215,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         result: &r,
         partition: partition.as_ref(),
         tightened: tightened.as_ref(),
+        floored: floors_only.as_ref(),
         battery: battery.as_ref(),
         reported_bound_s,
     };
@@ -199,6 +237,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let Some(t) = &tightened {
             println!(
                 "  tightened by the charge of races of at most {:.1} s: {:.1} s ({}), {} solves in {:.1} s",
+                t.cap_s,
+                t.time_s,
+                evlap::report::format::mmss(t.time_s),
+                t.solves,
+                t.wall_s
+            );
+        }
+        if let Some(t) = &floors_only {
+            println!(
+                "  with the battery-aware floors of races of at most {:.1} s: {:.1} s ({}), {} solves in {:.1} s",
                 t.cap_s,
                 t.time_s,
                 evlap::report::format::mmss(t.time_s),

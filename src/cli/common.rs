@@ -155,7 +155,22 @@ pub fn tightened_bound(
         );
         *l = (std::time::Instant::now(), n);
     };
-    Ok(tightened_bound(&sc.car, &sc.track, &root, &ts, &report)?)
+    // The battery-aware floors of fast races go into the box first (docs/dp_bound.md); a car
+    // that cannot count has none, and the tightening runs on its own.
+    use evlap::opt::dp::bound::{BatteryBoundSettings, floored_bound};
+    match floored_bound(
+        &sc.car,
+        &sc.track,
+        &root,
+        &ts,
+        &BatteryBoundSettings::default(),
+        &report,
+    ) {
+        Err(evlap::opt::bound::BoundError::Car(_)) => {
+            Ok(tightened_bound(&sc.car, &sc.track, &root, &ts, &report)?)
+        }
+        r => Ok(r?),
+    }
 }
 
 /// The battery-aware bound (`evlap::opt::dp::bound`) for `rules`, valid for every strategy of

@@ -131,15 +131,34 @@ enum Trial {
     Floors(Vec<f64>, Option<f64>),
 }
 
+/// Floors on the cumulative charge at the program's checkpoints (`(attack, distance_m)`, as
+/// [`BoundProblem::checkpoints`]) that every race of at most a cap (s) draws, found apart from
+/// the program (C; `None`: no race is that fast). [`no_prior`] gives none.
+pub type Prior<'a> =
+    dyn Fn(f64, &[(usize, f64)]) -> Result<Option<Vec<f64>>, BoundError> + Sync + 'a;
+
+/// No prior floors: the tightening's own.
+pub fn no_prior(_: f64, checkpoints: &[(usize, f64)]) -> Result<Option<Vec<f64>>, BoundError> {
+    Ok(Some(vec![0.0; checkpoints.len()]))
+}
+
+#[allow(clippy::too_many_arguments)]
 fn trial(
     car: &Car,
     track: &Track,
     settings: &BoundSettings,
     ts: &TightenSettings,
     cap_s: f64,
+    checkpoints: &[(usize, f64)],
+    prior: &Prior,
     solves: &mut usize,
 ) -> Result<Trial, BoundError> {
+    // The prior floors hold for every race within the cap: the charge solves run inside them.
+    let Some(lower_c) = prior(cap_s, checkpoints)? else {
+        return Ok(Trial::Empty);
+    };
     let mut cbox = ChargeBox {
+        lower_c,
         max_time_s: Some(cap_s),
         ..ChargeBox::default()
     };
@@ -189,6 +208,21 @@ pub fn tightened_bound(
     ts: &TightenSettings,
     progress: &(dyn Fn(f64, usize) + Sync),
 ) -> Result<Option<TightenedBound>, BoundError> {
+    tightened_bound_with(car, track, root, ts, &no_prior, progress)
+}
+
+/// [`tightened_bound`] with the floors `prior` gives at each trial cap in the box from the
+/// start (the battery-aware bound's, `crate::opt::dp::bound::ChargeFloors`): with
+/// [`TightenSettings::rounds`] 0 a trial is one solve, the program with those floors alone.
+pub fn tightened_bound_with(
+    car: &Car,
+    track: &Track,
+    root: &BoundProblem,
+    ts: &TightenSettings,
+    prior: &Prior,
+    progress: &(dyn Fn(f64, usize) + Sync),
+) -> Result<Option<TightenedBound>, BoundError> {
+    let checkpoints = root.checkpoints();
     let t0 = std::time::Instant::now();
     let settings = &root.settings;
     let Some(untightened_s) = root.solve()?.time_s() else {
@@ -204,7 +238,16 @@ pub fn tightened_bound(
         if ts.until.is_some_and(|u| std::time::Instant::now() >= u) {
             break;
         }
-        match trial(car, track, settings, ts, cap, &mut solves)? {
+        match trial(
+            car,
+            track,
+            settings,
+            ts,
+            cap,
+            &checkpoints,
+            prior,
+            &mut solves,
+        )? {
             Trial::Empty => {
                 if cap > best.0 {
                     best = (cap, cap, Vec::new());

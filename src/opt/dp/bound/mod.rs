@@ -216,6 +216,61 @@ struct Setup<'a> {
     checks: Vec<usize>,
     a_up: f64,
     start_ke_j: f64,
+    /// Lower bounds on the time of the attacks after each attack, s (0: the ceilings' alone).
+    later_s: Vec<f64>,
+}
+
+impl<'a> Setup<'a> {
+    /// The relaxed car, the grid, the checkpoints and the force table of `car` on `track`.
+    fn new(
+        car: &Car,
+        track: &'a Track,
+        settings: &'a BoundSettings,
+        s: &BatteryBoundSettings,
+    ) -> Result<Self, BoundError> {
+        if !(s.checkpoint_m > 0.0 && s.speed_step_mps > 0.0 && s.soc_step > 0.0 && s.rounds >= 1) {
+            return Err(BoundError::Setting {
+                field: "battery bound",
+                message: "needs positive steps and at least one round".into(),
+            });
+        }
+        let rc = RelaxedCar::new(car, settings)?;
+        let grid = Grid::new(track, &rc, settings);
+        let n = grid.segments.len();
+        let sub = (grid.step_m / 0.5).ceil().max(1.0) as usize;
+        let stride = ((s.checkpoint_m / grid.step_m).round() as usize).max(1);
+        let checks: Vec<usize> = (0..n).step_by(stride).collect();
+        let push = track
+            .nodes_m()
+            .windows(2)
+            .map(|w| -rc.road_n(track.at(0.5 * (w[0] + w[1])).sin_grade))
+            .fold(0.0, f64::max)
+            + (-rc.aero_n(0.0)).max(0.0);
+        let v0 = match settings.start {
+            BoundStart::Standing => 0.0,
+            BoundStart::Flying { speed_mps } => speed_mps,
+        };
+        let table = ForceTable::new(
+            car,
+            &rc,
+            settings.battery_current_cap_a,
+            grid.speed_max_mps + 1.0,
+            s,
+        );
+        Ok(Setup {
+            track,
+            a_up: (rc.max_tractive_force_n + push) / rc.effective_mass_kg,
+            start_ke_j: 0.5 * rc.effective_mass_kg * v0 * v0,
+            later_s: vec![0.0; settings.attacks.max(1)],
+            rc,
+            settings,
+            table,
+            delta: grid.step_m / sub as f64,
+            sub,
+            checks,
+            grid,
+        })
+    }
 }
 
 impl Setup<'_> {
@@ -287,7 +342,11 @@ impl Setup<'_> {
         let mut out = Vec::with_capacity(attacks);
         let mut running = 0.0_f64;
         for a in 0..attacks {
-            let later: f64 = ceil[a + 1..].iter().map(|c| c.time_s).sum();
+            let later = ceil[a + 1..]
+                .iter()
+                .map(|c| c.time_s)
+                .sum::<f64>()
+                .max(self.later_s[a]);
             let mut row = Vec::with_capacity(self.checks.len());
             for &node in &self.checks {
                 // The pieces before this checkpoint: every earlier attack, then this one's.
@@ -374,6 +433,26 @@ impl Setup<'_> {
         lo
     }
 
+    /// The ceiling with the SOC held at the start's, the floors of the road work alone (no time
+    /// cap: they hold for every race) and the ceilings with them, valid for every race.
+    fn uncapped(&self) -> Result<(Ceiling, Vec<Vec<f64>>, Vec<Ceiling>), BoundError> {
+        let attacks = self.settings.attacks.max(1);
+        let held = self.ceiling(&|_| self.rc.initial_soc)?;
+        // Without floors even then, no race can count: its road work alone needs more charge
+        // than the pack holds above the reserve (the paper's car on three attacks).
+        let free = self
+            .floors(&vec![held.clone(); attacks], f64::INFINITY)
+            .ok_or_else(|| {
+                BoundError::Car(
+                    "no race counts: its road work alone needs more charge than the pack holds \
+                     above the reserve SOC"
+                        .into(),
+                )
+            })?;
+        let base = self.ceilings(&free)?;
+        Ok((held, free, base))
+    }
+
     /// The ceilings of every attack with the floors `floors`.
     fn ceilings(&self, floors: &[Vec<f64>]) -> Result<Vec<Ceiling>, BoundError> {
         floors
@@ -392,66 +471,11 @@ pub fn battery_bound(
     s: &BatteryBoundSettings,
 ) -> Result<BatteryBound, BoundError> {
     let clock = Instant::now();
-    if !(s.checkpoint_m > 0.0 && s.speed_step_mps > 0.0 && s.soc_step > 0.0 && s.rounds >= 1) {
-        return Err(BoundError::Setting {
-            field: "battery bound",
-            message: "needs positive steps and at least one round".into(),
-        });
-    }
-    let rc = RelaxedCar::new(car, settings)?;
-    let grid = Grid::new(track, &rc, settings);
-    let n = grid.segments.len();
-    let sub = (grid.step_m / 0.5).ceil().max(1.0) as usize;
-    let stride = ((s.checkpoint_m / grid.step_m).round() as usize).max(1);
-    let checks: Vec<usize> = (0..n).step_by(stride).collect();
-    let push = track
-        .nodes_m()
-        .windows(2)
-        .map(|w| -rc.road_n(track.at(0.5 * (w[0] + w[1])).sin_grade))
-        .fold(0.0, f64::max)
-        + (-rc.aero_n(0.0)).max(0.0);
-    let v0 = match settings.start {
-        BoundStart::Standing => 0.0,
-        BoundStart::Flying { speed_mps } => speed_mps,
-    };
-    let table = ForceTable::new(
-        car,
-        &rc,
-        settings.battery_current_cap_a,
-        grid.speed_max_mps + 1.0,
-        s,
-    );
-    let setup = Setup {
-        track,
-        a_up: (rc.max_tractive_force_n + push) / rc.effective_mass_kg,
-        start_ke_j: 0.5 * rc.effective_mass_kg * v0 * v0,
-        rc,
-        settings,
-        table,
-        delta: grid.step_m / sub as f64,
-        sub,
-        checks,
-        grid,
-    };
+    let setup = Setup::new(car, track, settings, s)?;
     let attacks = settings.attacks.max(1);
-    let mut solves = 0;
-    let held = setup.ceiling(&|_| setup.rc.initial_soc)?;
-    solves += 1;
+    let (held, free, base) = setup.uncapped()?;
+    let mut solves = 1 + attacks;
     let soc_held_s = attacks as f64 * held.time_s;
-    // No time cap: the floors of the road work alone hold for every race.
-    // Without floors even then, no race can count: its road work alone needs more charge than
-    // the pack holds above the reserve (the paper's car on three attacks).
-    let free = setup
-        .floors(&vec![held; attacks], f64::INFINITY)
-        .ok_or_else(|| {
-            BoundError::Car(
-                "no race counts: its road work alone needs more charge than the pack holds \
-                 above the reserve SOC"
-                    .into(),
-            )
-        })?;
-    let base = setup.ceilings(&free)?;
-    solves += attacks;
     let uncapped_s: f64 = base.iter().map(|c| c.time_s).sum();
     // Bisection on the cap: `lo` is always a bound, `hi` not shown to be one.
     let (mut lo, mut hi) = (uncapped_s, 1.25 * uncapped_s);
@@ -511,9 +535,167 @@ pub fn battery_bound(
         below_known,
         node_speed_mps: ceil
             .iter()
-            .map(|c| c.beta.iter().step_by(sub).map(|b| b.sqrt()).collect())
+            .map(|c| c.beta.iter().step_by(setup.sub).map(|b| b.sqrt()).collect())
             .collect(),
         solves,
         wall_s: clock.elapsed().as_secs_f64(),
     })
+}
+
+/// The battery-aware floors on the charge drawn, for another bound to use (the convex
+/// program's tightening, [`crate::opt::bound::tighten::tightened_bound_with`]): every race of at
+/// most a time cap has drawn at least them by each checkpoint (the module's second step). They
+/// cost a few ceilings, no solve of a program.
+pub struct ChargeFloors<'a> {
+    setup: Setup<'a>,
+    /// The uncapped ceilings: valid for every race.
+    base: Vec<Ceiling>,
+    rounds: usize,
+}
+
+/// Floors on the cumulative charge drawn, C, by attack and checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Floors {
+    /// Checkpoint positions in a lap, m (the first at 0).
+    pub checkpoints_m: Vec<f64>,
+    /// The floors per attack and checkpoint, C (cumulative over the attacks, non-decreasing).
+    pub floors_c: Vec<Vec<f64>>,
+}
+
+impl Floors {
+    /// The floor at lap position `x_m` of attack `attack` (0-based): the last checkpoint's at or
+    /// before it (the charge drawn only grows).
+    pub fn at(&self, attack: usize, x_m: f64) -> f64 {
+        let k = self
+            .checkpoints_m
+            .partition_point(|&c| c <= x_m + 1e-9)
+            .saturating_sub(1);
+        self.floors_c[attack][k]
+    }
+}
+
+impl<'a> ChargeFloors<'a> {
+    /// Sets up the floors of `car` on `track` for the races `settings` describe (the same
+    /// settings and validity as the convex bound's).
+    pub fn new(
+        car: &Car,
+        track: &'a Track,
+        settings: &'a BoundSettings,
+        s: &BatteryBoundSettings,
+    ) -> Result<Self, BoundError> {
+        let setup = Setup::new(car, track, settings, s)?;
+        let (_, _, base) = setup.uncapped()?;
+        Ok(Self {
+            setup,
+            base,
+            rounds: s.rounds,
+        })
+    }
+
+    /// The same floors, knowing that the attacks after attack `a` take at least `later_s[a]`
+    /// seconds (from a bound that knows what the ceilings do not, e.g. the convex bound of the
+    /// later attacks alone from a cold breaker and the initial SOC): a race of at most `T` then
+    /// reaches each point of attack `a` sooner, and must have drawn more.
+    pub fn with_later(mut self, later_s: &[f64]) -> Self {
+        for (l, &t) in self.setup.later_s.iter_mut().zip(later_s) {
+            *l = l.max(t);
+        }
+        self
+    }
+
+    /// The floors of the races of at most `cap_s` seconds (all attacks): `None` when no race is
+    /// that fast (the floors' own ceiling takes at least `cap_s`, so `cap_s` is a bound). Each
+    /// round's floors come from the last round's ceiling, valid for those races.
+    pub fn at_cap(&self, cap_s: f64) -> Result<Option<Floors>, BoundError> {
+        let mut ceil = self.base.clone();
+        let mut floors = None;
+        for _ in 0..self.rounds {
+            let Some(f) = self.setup.floors(&ceil, cap_s) else {
+                return Ok(None);
+            };
+            ceil = self.setup.ceilings(&f)?;
+            floors = Some(f);
+        }
+        if ceil.iter().map(|c| c.time_s).sum::<f64>() >= cap_s {
+            return Ok(None);
+        }
+        Ok(floors.map(|floors_c| Floors {
+            checkpoints_m: self
+                .setup
+                .checks
+                .iter()
+                .map(|&k| self.setup.grid.nodes_m[k])
+                .collect(),
+            floors_c,
+        }))
+    }
+}
+
+impl ChargeFloors<'_> {
+    /// The floors at the convex program's checkpoints `(attack, distance_m)` for races of at
+    /// most `cap_s` (a [`crate::opt::bound::tighten::Prior`]).
+    pub fn prior(
+        &self,
+        cap_s: f64,
+        checkpoints: &[(usize, f64)],
+    ) -> Result<Option<Vec<f64>>, BoundError> {
+        Ok(self
+            .at_cap(cap_s)?
+            .map(|f| checkpoints.iter().map(|&(a, x)| f.at(a, x)).collect()))
+    }
+}
+
+/// Grid of the convex bounds on the later attacks in [`floored_bound`], m (at least the root's).
+pub const LATER_GRID_M: f64 = 20.0;
+
+/// The convex bound of `root` tightened by the battery-aware floors (the convex program knows
+/// the breaker's heat, the floors the voltage a fast race has left): `trials` bisection trials on
+/// the time cap, one solve each, and with `rounds` > 0 the tightening's own charge solves inside
+/// those floors as well (docs/dp_bound.md). `None` when the untightened program does not solve.
+pub fn floored_bound(
+    car: &Car,
+    track: &Track,
+    root: &crate::opt::bound::BoundProblem,
+    ts: &crate::opt::bound::tighten::TightenSettings,
+    bs: &BatteryBoundSettings,
+    progress: &(dyn Fn(f64, usize) + Sync),
+) -> Result<Option<crate::opt::bound::tighten::TightenedBound>, BoundError> {
+    let rs = &root.settings;
+    let later_s = later_bounds(car, track, rs);
+    let floors = ChargeFloors::new(car, track, rs, bs)?.with_later(&later_s);
+    crate::opt::bound::tighten::tightened_bound_with(
+        car,
+        track,
+        root,
+        ts,
+        &|cap, cps| floors.prior(cap, cps),
+        progress,
+    )
+}
+
+/// Lower bounds on the time of the attacks after each attack of the races `settings` describe,
+/// s: the convex bound of that many attacks alone on a grid of at least [`LATER_GRID_M`], from a
+/// cold breaker and the initial SOC, the most favourable start they can have (a warmer breaker
+/// or a lower SOC only tightens every constraint of the program); 0 after the last attack, and
+/// where a bound does not solve.
+pub fn later_bounds(car: &Car, track: &Track, settings: &BoundSettings) -> Vec<f64> {
+    let attacks = settings.attacks.max(1);
+    (0..attacks)
+        .map(|a| {
+            let k = attacks - 1 - a;
+            if k == 0 {
+                return 0.0;
+            }
+            let s = BoundSettings {
+                attacks: k,
+                initial_breaker: crate::model::breaker::BreakerState::default(),
+                grid_step_m: settings.grid_step_m.max(LATER_GRID_M),
+                ..settings.clone()
+            };
+            crate::opt::bound::bound(car, track, &s)
+                .ok()
+                .and_then(|r| r.time_s())
+                .unwrap_or(0.0)
+        })
+        .collect()
 }
