@@ -232,10 +232,6 @@ impl Grid {
     }
 }
 
-/// Rounds of the fixed point that raises the step-start speed in [`ceiling_with`]'s lag
-/// allowance.
-const LAG_ROUNDS: usize = 4;
-
 /// The ceiling `β = V²` of a lap of `track` on `k_max + 1` fine points spaced `delta` m, and the
 /// first point where the car is stuck (see the module docs), with the tractive-force limit
 /// `force(x, v)` (N; at least the force any step starting at or after position `x` at speed `v`
@@ -260,39 +256,22 @@ pub(crate) fn ceiling_with(
     // Largest acceleration over positions [lo, hi] for a car whose speed now is `v`. The step
     // started at most `a⁺ dt` slower, with `a⁺ ≤ (F_t,max(v_n) + push)/m_eff` and
     // `v_n ≥ v − a_up dt`; every force is evaluated at that slowest step-start speed.
-    //
-    // Then the bound on the step-start speed is raised by a fixed-point iteration: with
-    // `v_n ≥ v_lo`, the step's acceleration is at most `g(v_lo)` (every term is monotone in the
-    // step-start speed the right way: the force and the brake's shortfall fall with it, the drag
-    // rises), so `v_n ≥ v − g(v_lo)⁺ dt`, a larger lower bound as long as `g(v_lo)⁺ ≤ a⁺`. A few
-    // rounds; each result is a valid bound, and `g(v_lo(v))` stays non-increasing in `v`.
     let accel = |lo: f64, hi: f64, v: f64| {
         let (f_min, _) = road.force_range(lo, hi);
         let push = (-f_min).max(0.0) + aero_push;
-        let env_max = if use_env {
-            Some(road.envelope_range(lo, hi).0)
-        } else {
-            None
-        };
-        let g = |vn: f64| {
-            let brake = match env_max {
-                Some(env) if vn > env => {
-                    rc.mass_kg * ((vn - env) / rc.brake_response_s).min(rc.brake_decel_mps2)
-                }
-                _ => 0.0,
-            };
-            (force(lo, vn) - rc.aero_n(vn) - f_min - brake) / m_eff
-        };
         let a1 = (force(lo, (v - a_up * dt).max(0.0)) + push) / m_eff;
-        let mut vn = (v - a1 * dt).max(0.0);
-        for _ in 0..LAG_ROUNDS {
-            let next = (v - g(vn).max(0.0) * dt).max(0.0);
-            if next <= vn {
-                break;
+        let vn = (v - a1 * dt).max(0.0);
+        let brake = if use_env {
+            let (env_max, _) = road.envelope_range(lo, hi);
+            if vn > env_max {
+                rc.mass_kg * ((vn - env_max) / rc.brake_response_s).min(rc.brake_decel_mps2)
+            } else {
+                0.0
             }
-            vn = next;
-        }
-        g(vn)
+        } else {
+            0.0
+        };
+        (force(lo, vn) - rc.aero_n(vn) - f_min - brake) / m_eff
     };
     let v0 = match settings.start {
         BoundStart::Standing => 0.0,
