@@ -1064,17 +1064,30 @@ fn counted_races(
 
 use evlap::opt::bound::tighten::{TightenSettings, tightened_bound};
 
-#[test]
-fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightening_tightens() {
+/// kv40's race under the rules at an 8 A cap on the 20 m grid, solved as `evlap optimise`
+/// tightens (unrefined solves first), and the counted races of [`race_plans`].
+#[allow(clippy::type_complexity)]
+fn race_at_8_a() -> (
+    Scenario,
+    RaceRules,
+    BoundSettings,
+    BoundProblem,
+    Vec<(f64, Vec<f64>)>,
+) {
     let sc = common::shipped("kv40-race.toml");
     let rules = kv40_rules(&sc, AttackStart::Standing);
     let mut s = BoundSettings::for_race(&sc.car, &sc.sim, &rules, 8.0, 0.0);
     s.grid_step_m = 20.0;
-    // As `evlap optimise` tightens: unrefined solves first.
     s.kkt_refinement = false;
     let root = BoundProblem::new(&sc.car, &sc.track, &s).unwrap();
     let races = counted_races(&sc, &rules, &root.checkpoints());
     assert!(races.len() >= 4, "only {} plans count", races.len());
+    (sc, rules, s, root, races)
+}
+
+#[test]
+fn every_counted_race_within_the_cap_draws_at_least_the_floors_and_the_tightening_tightens() {
+    let (sc, _, _, root, races) = race_at_8_a();
 
     // A cap above some of the races: their charges must clear the floors it gives.
     let slowest = races.iter().map(|r| r.0).fold(0.0, f64::max);
@@ -1197,15 +1210,8 @@ use evlap::opt::dp::bound::{BatteryBoundSettings, ChargeFloors, floored_bound, l
 
 #[test]
 fn the_battery_floors_hold_for_counted_races_within_their_cap_and_the_floored_bound_is_below() {
-    let sc = common::shipped("kv40-race.toml");
-    let rules = kv40_rules(&sc, AttackStart::Standing);
-    let mut s = BoundSettings::for_race(&sc.car, &sc.sim, &rules, 8.0, 0.0);
-    s.grid_step_m = 20.0;
-    s.kkt_refinement = false;
-    let root = BoundProblem::new(&sc.car, &sc.track, &s).unwrap();
+    let (sc, rules, s, root, races) = race_at_8_a();
     let checkpoints = root.checkpoints();
-    let races = counted_races(&sc, &rules, &checkpoints);
-    assert!(races.len() >= 4, "only {} plans count", races.len());
     let fastest = races.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
     let slowest = races.iter().map(|r| r.0).fold(0.0, f64::max);
 
