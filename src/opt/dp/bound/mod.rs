@@ -203,6 +203,9 @@ struct Ceiling {
     time_s: f64,
 }
 
+/// The SOC-held ceiling, the floors without a time cap and the ceilings with them.
+type Uncapped = (Ceiling, Vec<Vec<f64>>, Vec<Ceiling>);
+
 /// Everything fixed across trials.
 struct Setup<'a> {
     track: &'a Track,
@@ -435,7 +438,7 @@ impl Setup<'_> {
 
     /// The ceiling with the SOC held at the start's, the floors of the road work alone (no time
     /// cap: they hold for every race) and the ceilings with them, valid for every race.
-    fn uncapped(&self) -> Result<(Ceiling, Vec<Vec<f64>>, Vec<Ceiling>), BoundError> {
+    fn uncapped(&self) -> Result<Uncapped, BoundError> {
         let attacks = self.settings.attacks.max(1);
         let held = self.ceiling(&|_| self.rc.initial_soc)?;
         // Without floors even then, no race can count: its road work alone needs more charge
