@@ -33,6 +33,11 @@
 //!
 //! What the ceiling drops (a relaxation, so the bound stays below): the shift rules and pauses
 //! (any gear at any time), the PID driver, the breaker's heat, the cut-off voltage, the rests.
+//!
+//! **With the heat.** [`floored_bound`] puts the floors of a cap into the convex program, which
+//! knows the breaker's heat ([`ChargeFloors`], `ChargeBox::lower_c`): every race of at most `T`
+//! seconds draws them, so it is a point of that program's box and takes at least its optimum;
+//! `min(T, optimum)` is bisected as in [`crate::opt::bound::tighten`] (docs/dp_bound.md).
 
 use std::time::Instant;
 
