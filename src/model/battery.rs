@@ -4,6 +4,7 @@
 //! and the coulomb count `SOC = SOC₀ − ∫ I dt / (3600 · N_p · Ah_cell)`. Positive current is
 //! discharge.
 
+use super::lookup::Piece;
 use super::real::Real;
 use super::table::Table1;
 
@@ -67,6 +68,22 @@ impl Battery {
     pub fn cell_near(&self, hint: usize, soc: f64) -> ((f64, f64), usize) {
         let (i, t) = self.cell_ocv_v.axis().locate_near(hint, soc);
         (self.cell_in(i, t), i)
+    }
+
+    /// [`Battery::cell_near`] as the [`Piece`] of the table's segment (the cell's OCV and
+    /// resistance), for a lane's cache ([`crate::model::lookup::Cached`]); returns it and the
+    /// segment found.
+    #[inline(always)]
+    pub fn cell_piece_near(&self, hint: usize, soc: f64) -> (Piece<2>, usize) {
+        let (i, _) = self.cell_ocv_v.axis().locate_near(hint, soc);
+        let ((ocv, ocv_rise), (r, r_rise)) =
+            (self.cell_ocv_v.span(i), self.cell_resistance_ohm.span(i));
+        (
+            self.cell_ocv_v
+                .axis()
+                .piece(i, [ocv, r], [ocv_rise, r_rise]),
+            i,
+        )
     }
 
     #[inline(always)]

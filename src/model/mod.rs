@@ -9,6 +9,7 @@ pub mod design;
 pub mod driver;
 pub mod drivetrain;
 pub mod log;
+pub mod lookup;
 pub mod motor;
 pub mod num;
 pub mod plant;

@@ -6,6 +6,7 @@
 //! layout can replace it. The electrical side, `V_m = K_e ω + R_a I_m`, uses the constants of the
 //! same motor.
 
+use super::lookup::Piece2;
 use super::table::{Table2, TableError};
 
 /// Motor speed in rad/s from rpm.
@@ -40,6 +41,18 @@ impl Motor {
         rpm: f64,
     ) -> (f64, (usize, usize)) {
         self.torque_map.eval_near(hint, current_a, rpm)
+    }
+
+    /// [`Motor::torque_near_nm`] as the [`Piece2`] of the map cell found, for a lane's cache
+    /// ([`super::lookup::Cached2`]); returns it and the cell.
+    #[inline(always)]
+    pub fn torque_piece_near(
+        &self,
+        hint: (usize, usize),
+        current_a: f64,
+        rpm: f64,
+    ) -> (Piece2, (usize, usize)) {
+        self.torque_map.piece_near(hint, current_a, rpm)
     }
 
     /// Terminal voltage, V, at current `current_a` and speed `omega_rad_s`.

@@ -1,5 +1,6 @@
 //! Quantities that vary along the lap: a target speed, a current cap.
 
+use super::lookup::Piece;
 use super::table::{Table1, TableError};
 
 /// A value by distance along the lap: a constant, or piecewise linear between knots (clamped
@@ -36,6 +37,19 @@ impl Profile {
         match self {
             Profile::Constant(v) => (*v, hint),
             Profile::Table(t) => t.eval_from(hint, distance_m),
+        }
+    }
+
+    /// [`Profile::at_from`] as the [`Piece`] of the segment found (a constant: every distance),
+    /// for a lane's cache ([`crate::model::lookup::Cached`]); returns it and the segment.
+    #[inline(always)]
+    pub fn piece_from(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        match self {
+            Profile::Constant(v) => (
+                Piece::constant([*v], f64::NEG_INFINITY, f64::INFINITY),
+                hint,
+            ),
+            Profile::Table(t) => t.piece_from(hint, distance_m),
         }
     }
 

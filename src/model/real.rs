@@ -18,6 +18,8 @@ pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output
     fn any(self) -> bool;
     /// Lane `i`.
     fn lane(self, i: usize) -> bool;
+    /// One bit per lane, lane `i` at bit `i`.
+    fn bits(self) -> u32;
 }
 
 /// A number of the step kernel: one car's value (`f64`) or W cars' values side by side.
@@ -116,6 +118,10 @@ impl Mask for bool {
     #[inline(always)]
     fn lane(self, _: usize) -> bool {
         self
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        self as u32
     }
 }
 
@@ -274,6 +280,10 @@ impl<const W: usize> Mask for LaneMask<W> {
     #[inline(always)]
     fn lane(self, i: usize) -> bool {
         self.0[i]
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        (0..W).fold(0, |a, i| a | (self.0[i] as u32) << i)
     }
 }
 

@@ -127,6 +127,12 @@ macro_rules! simd_real {
                 // SAFETY: as above.
                 (unsafe { $mbits } >> i) & 1 == 1
             }
+            #[inline(always)]
+            fn bits(self) -> u32 {
+                let $bm = self.0;
+                // SAFETY: as above.
+                unsafe { $mbits }
+            }
         }
 
         impl Real for $name {

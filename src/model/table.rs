@@ -10,6 +10,7 @@
 
 use thiserror::Error;
 
+use super::lookup::{Piece, Piece2};
 use super::num::{max, min};
 
 /// Why a table could not be built. The I/O layer adds the file and the column.
@@ -242,6 +243,24 @@ impl Axis {
         (i, t)
     }
 
+    /// Segment `i` as a [`Piece`] of values with starts `y0` and rises `rise` on it: its range
+    /// is the queries that [`Axis::locate`] puts into segment `i` (`p_i ≤ x < p_{i+1}`, the first
+    /// segment everything below, the last everything above), so that the piece's
+    /// [`crate::model::lookup::Cached::values`] are `locate`'s fraction interpolated, to the bit.
+    #[inline(always)]
+    pub fn piece<const N: usize>(&self, i: usize, y0: [f64; N], rise: [f64; N]) -> Piece<N> {
+        let last = self.segments.len() - 1;
+        let seg = self.segments[i];
+        Piece {
+            lo: if i == 0 { f64::NEG_INFINITY } else { seg.start },
+            hi: if i == last { f64::INFINITY } else { seg.end },
+            start: seg.start,
+            inv_width: seg.inv_width,
+            y0,
+            rise,
+        }
+    }
+
     /// Linear interpolation of `values` (one per axis point) at segment `i`, fraction `t`.
     #[inline]
     pub fn interpolate(values: &[f64], i: usize, t: f64) -> f64 {
@@ -329,6 +348,23 @@ impl Table1 {
     pub fn eval_from(&self, hint: usize, x: f64) -> (f64, usize) {
         let (i, t) = self.axis.locate_from(hint, x);
         (self.interpolate(i, t), i)
+    }
+
+    /// Segment `i`'s value at its start and rise to its end (`start + t · rise` is
+    /// [`Table1::interpolate`]).
+    #[inline(always)]
+    pub fn span(&self, i: usize) -> (f64, f64) {
+        let span = self.spans[i];
+        (span.start, span.rise)
+    }
+
+    /// The segment of `x`, searching forward from segment `hint` ([`Axis::locate_from`]), as a
+    /// [`Piece`] ([`Axis::piece`]: its values are [`Table1::eval`]'s), and the segment found.
+    #[inline(always)]
+    pub fn piece_from(&self, hint: usize, x: f64) -> (Piece<1>, usize) {
+        let (i, _) = self.axis.locate_from(hint, x);
+        let (start, rise) = self.span(i);
+        (self.axis.piece(i, [start], [rise]), i)
     }
 
     /// The axis.
@@ -429,6 +465,21 @@ impl Table2 {
         let (i, tx) = self.x.locate_near(hint.0, x);
         let (j, ty) = self.y.locate_near(hint.1, y);
         (self.bilinear(i, tx, j, ty), (i, j))
+    }
+
+    /// [`Table2::eval_near`] as the [`Piece2`] of the cell found (its value is `eval`'s at every
+    /// point of the cell's range), and the cell.
+    #[inline(always)]
+    pub fn piece_near(&self, hint: (usize, usize), x: f64, y: f64) -> (Piece2, (usize, usize)) {
+        let (i, _) = self.x.locate_near(hint.0, x);
+        let (j, _) = self.y.locate_near(hint.1, y);
+        let cell = self.cells[i * (self.y.points.len() - 1) + j];
+        let piece = Piece2 {
+            x: self.x.piece(i, [], []),
+            y: self.y.piece(j, [], []),
+            z: [cell.z00, cell.rise0, cell.z10, cell.rise1],
+        };
+        (piece, (i, j))
     }
 
     #[inline(always)]

@@ -5,6 +5,7 @@
 //! constant on each segment and `∫ m g sin θ ds = m g Δz` holds exactly. Distance is measured
 //! along the road from the start/finish line; lookups wrap around the lap.
 
+use super::lookup::Piece;
 use super::table::{Table1, TableError};
 
 /// A named corner (from the shipped corner table).
@@ -183,6 +184,35 @@ impl Track {
             .axis()
             .locate_from(hint, self.wrap(distance_m));
         (self.point(i, t), i)
+    }
+
+    /// [`Track::at_from`] as the [`Piece`] of the profile segment found, for a lane's cache
+    /// ([`crate::model::lookup::Cached`]): elevation, sin θ, cos θ and the cornering envelope
+    /// (the [`TrackPoint`]'s fields in order), over the part of the segment on the lap. A
+    /// distance off the lap gives its point only. Returns the piece and the segment.
+    #[inline(always)]
+    pub fn piece_from(&self, hint: usize, distance_m: f64) -> (Piece<4>, usize) {
+        let x = self.wrap(distance_m);
+        let axis = self.elevation.axis();
+        let (i, t) = axis.locate_from(hint, x);
+        if x != distance_m {
+            let p = self.point(i, t);
+            let values = [p.elevation_m, p.sin_grade, p.cos_grade, p.speed_limit_mps];
+            return (Piece::once(values), i);
+        }
+        let seg = self.segments[i];
+        let (limit, limit_rise) = match &self.corner_limit {
+            None => (f64::INFINITY, -0.0),
+            Some(c) => c.envelope_mps.span(i),
+        };
+        let mut piece = axis.piece(
+            i,
+            [seg.elevation_m, seg.sin, seg.cos, limit],
+            [seg.rise_m, -0.0, -0.0, limit_rise],
+        );
+        piece.lo = piece.lo.max(0.0);
+        piece.hi = piece.hi.min(self.length_m);
+        (piece, i)
     }
 
     #[inline(always)]

@@ -3,6 +3,7 @@
 
 use super::BatchError;
 
+use crate::model::lookup::Piece;
 use crate::model::profile::Profile;
 use crate::model::shift::{
     SectionRule, ShiftInput, ShiftSection, ThresholdShift, Thresholds, propose_by_thresholds,
@@ -273,6 +274,27 @@ impl LapStrategy for LaneStrategy<'_> {
         }
     }
 
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        knot_piece(self.target_axis, self.target_mps, hint, distance_m)
+    }
+
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        match self.cap_axis {
+            None => (
+                Piece::constant([default_a], f64::NEG_INFINITY, f64::INFINITY),
+                hint,
+            ),
+            Some(a) => knot_piece(a, self.cap_a, hint, distance_m),
+        }
+    }
+
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         let d = input.distance_m;
@@ -291,4 +313,13 @@ impl LapStrategy for LaneStrategy<'_> {
             ),
         }
     }
+}
+
+/// The segment of `distance_m` on `axis` (searching forward from `hint`) as a [`Piece`] of the
+/// lane's knot `values` ([`Axis::interpolate`]'s start and rise), and the segment found.
+#[inline(always)]
+fn knot_piece(axis: &Axis, values: &[f64], hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+    let (i, _) = axis.locate_from(hint, distance_m);
+    let ends = &values[i..i + 2];
+    (axis.piece(i, [ends[0]], [ends[1] - ends[0]]), i)
 }

@@ -57,41 +57,37 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let s = st.distance_m;
     let v = st.speed_mps;
 
-    // Lookups, lane by lane: the road, the strategy's target and cap, the pack. Each lane's
-    // values go to an array, loaded into a register once.
-    let zero_of = R::splat_of(0.0);
-    let mut road_of = [zero_of; 4];
-    let (mut target_of, mut cap_of, mut ocv_of, mut resistance_of) =
-        (zero_of, zero_of, zero_of, zero_of);
-    let (s_of, soc_of) = (s.to_of(), st.soc.to_of());
-    for i in 0..R::LANES {
-        let hints = R::of_mut(&mut st.hints, i);
-        let si = R::of(&s_of, i);
-        let (point, segment) = track.at_from(hints.track as usize, si);
-        hints.track = segment as u32;
-        *R::of_mut(&mut road_of[0], i) = point.elevation_m;
-        *R::of_mut(&mut road_of[1], i) = point.sin_grade;
-        *R::of_mut(&mut road_of[2], i) = point.cos_grade;
-        *R::of_mut(&mut road_of[3], i) = point.speed_limit_mps;
-        let l = R::of(strategy, i);
-        let (target, segment) = l.target_speed_from(hints.target as usize, si);
-        hints.target = segment as u32;
-        *R::of_mut(&mut target_of, i) = target;
-        let (cap, segment) = l.battery_current_cap_from(hints.cap as usize, si);
-        hints.cap = segment as u32;
-        *R::of_mut(&mut cap_of, i) = cap.unwrap_or(car.controller.battery_current_limit_a);
-        let ((ocv, r), segment) = car.battery.cell_near(hints.soc as usize, R::of(&soc_of, i));
-        hints.soc = segment as u32;
-        *R::of_mut(&mut ocv_of, i) = ocv;
-        *R::of_mut(&mut resistance_of, i) = r;
-    }
-    let road = road_of.map(|x| R::from_of(&x));
+    // Lookups: each lane's cached segment gives the value with vector arithmetic; only the
+    // lanes whose query left their segment look it up again, lane by lane (model::lookup).
+    let hints = &mut st.hints;
+    let road = st.cache.road.lookup(s, |i, x| {
+        let h = R::of_mut(hints, i);
+        let (piece, segment) = track.piece_from(h.track as usize, x);
+        h.track = segment as u32;
+        piece
+    });
     let [_, sin_grade, cos_grade, envelope] = road;
-    let strategy_target = R::from_of(&target_of);
-    let strategy_cap = R::from_of(&cap_of);
-    let (ocv, resistance) = car
-        .battery
-        .pack_of((R::from_of(&ocv_of), R::from_of(&resistance_of)));
+    let [strategy_target] = st.cache.target.lookup(s, |i, x| {
+        let h = R::of_mut(hints, i);
+        let (piece, segment) = R::of(strategy, i).target_speed_piece(h.target as usize, x);
+        h.target = segment as u32;
+        piece
+    });
+    let default_cap = car.controller.battery_current_limit_a;
+    let [strategy_cap] = st.cache.cap.lookup(s, |i, x| {
+        let h = R::of_mut(hints, i);
+        let l = R::of(strategy, i);
+        let (piece, segment) = l.battery_current_cap_piece(h.cap as usize, x, default_cap);
+        h.cap = segment as u32;
+        piece
+    });
+    let [cell_ocv, cell_resistance] = st.cache.cell.lookup(st.soc, |i, x| {
+        let h = R::of_mut(hints, i);
+        let (piece, segment) = car.battery.cell_piece_near(h.soc as usize, x);
+        h.soc = segment as u32;
+        piece
+    });
+    let (ocv, resistance) = car.battery.pack_of((cell_ocv, cell_resistance));
 
     // Driver: target speed, capped by the cornering envelope; PID → current demand.
     let mut target = strategy_target.min(envelope);
@@ -132,7 +128,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let may_shift = active & interval;
     let mut gear = st.gear;
     let mut shifts = st.shifts;
-    let rpm_before_of = rpm_before.to_of();
+    let (rpm_before_of, s_of) = (rpm_before.to_of(), s.to_of());
     let mut shifted_of: R::Of<bool> = R::splat_of(false);
     for i in 0..R::LANES {
         if !may_shift.lane(i) {
@@ -205,21 +201,21 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         .controller
         .deliver_of(&car.motor, ocv, resistance, demand, omega, cap);
     let elec = Delivery::select(drive, &delivered, &Delivery::idle(ocv, zero));
-    // The hub's freewheel passes only positive torque.
-    let (current_of, rpm_of) = (elec.motor_current_a.to_of(), rpm.to_of());
-    let mut torque_of = zero_of;
-    for i in 0..R::LANES {
-        let current = R::of(&current_of, i);
-        if current > 0.0 {
-            let hints = R::of_mut(&mut st.hints, i);
-            let hint = (hints.motor_current as usize, hints.motor_speed as usize);
-            let (torque, (a, b)) = car.motor.torque_near_nm(hint, current, R::of(&rpm_of, i));
-            hints.motor_current = a as u32;
-            hints.motor_speed = b as u32;
-            *R::of_mut(&mut torque_of, i) = crate::model::num::max(torque, 0.0);
-        }
-    }
-    let torque = R::from_of(&torque_of);
+    // The hub's freewheel passes only positive torque; the map is read where the motor pulls.
+    let pulling = elec.motor_current_a.gt(zero);
+    let hints = &mut st.hints;
+    let map = st
+        .cache
+        .motor
+        .lookup_where(pulling, elec.motor_current_a, rpm, |i, current, rpm| {
+            let h = R::of_mut(hints, i);
+            let hint = (h.motor_current as usize, h.motor_speed as usize);
+            let (piece, (a, b)) = car.motor.torque_piece_near(hint, current, rpm);
+            h.motor_current = a as u32;
+            h.motor_speed = b as u32;
+            piece
+        });
+    let torque = R::select(pulling, map.max(zero), zero);
     let tractive = torque * R::from_fn(|i| gears.force_per_nm[R::of(&gear, i) as usize]);
     let cutoff = active
         & (elec

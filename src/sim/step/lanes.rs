@@ -7,6 +7,7 @@ use super::{Hints, Kernel, Lane, LaneState, LapStatus, Totals};
 use crate::model::Car;
 use crate::model::breaker::{Breaker, BreakerDecay, BreakerState};
 use crate::model::driver::PidState;
+use crate::model::lookup::{Cached, Cached2};
 use crate::model::real::{Mask, Real};
 
 /// The per-lane constants of [`Lane`] over a [`Real`], with the sampled car's differences as
@@ -147,6 +148,46 @@ pub struct State<R: Real> {
     pub(crate) min_battery_voltage_v: R,
     pub(crate) shifts: R::Of<u32>,
     pub(crate) breaker_trips: R::Of<u32>,
+    /// The lookups' current segments (not part of the physical state, like the hints: a lane
+    /// loaded from a [`LaneState`] starts with none, and its first step looks each one up).
+    pub(crate) cache: Caches<R>,
+}
+
+/// Each lane's cached segment of every 1-D lookup of the step ([`Cached`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Caches<R: Real> {
+    /// The road by distance: elevation, sin θ, cos θ, cornering envelope.
+    pub road: Cached<R, 4>,
+    /// The strategy's target speed by distance.
+    pub target: Cached<R, 1>,
+    /// The strategy's battery-current cap by distance (or the controller's default).
+    pub cap: Cached<R, 1>,
+    /// The cell's OCV and resistance by SOC.
+    pub cell: Cached<R, 2>,
+    /// The motor's torque map by current and speed.
+    pub motor: Cached2<R>,
+}
+
+impl<R: Real> Caches<R> {
+    #[inline(always)]
+    fn empty() -> Self {
+        Self {
+            road: Cached::empty(),
+            target: Cached::empty(),
+            cap: Cached::empty(),
+            cell: Cached::empty(),
+            motor: Cached2::empty(),
+        }
+    }
+
+    #[inline(always)]
+    fn clear_lane(&mut self, i: usize) {
+        self.road.clear_lane(i);
+        self.target.clear_lane(i);
+        self.cap.clear_lane(i);
+        self.cell.clear_lane(i);
+        self.motor.clear_lane(i);
+    }
 }
 
 impl<R: Real> State<R> {
@@ -182,6 +223,7 @@ impl<R: Real> State<R> {
             min_battery_voltage_v: R::splat(t.min_battery_voltage_v),
             shifts: R::splat_of(t.shifts),
             breaker_trips: R::splat_of(t.breaker_trips),
+            cache: Caches::empty(),
         }
     }
 
@@ -221,6 +263,7 @@ impl<R: Real> State<R> {
         *R::of_mut(&mut self.hints, i) = st.hints;
         *R::of_mut(&mut self.shifts, i) = st.totals.shifts;
         *R::of_mut(&mut self.breaker_trips, i) = st.totals.breaker_trips;
+        self.cache.clear_lane(i);
     }
 
     /// Lane `i` as a [`LaneState`].

@@ -20,6 +20,7 @@ use crate::model::Car;
 use crate::model::breaker::{BreakerDecay, BreakerState};
 use crate::model::controller::Electrical;
 use crate::model::driver::PidState;
+use crate::model::lookup::Piece;
 use crate::model::plant::PlantLane;
 use crate::model::profile::Profile;
 use crate::model::shift::{ShiftInput, ShiftPolicy};
@@ -97,6 +98,27 @@ pub trait LapStrategy {
     fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize);
     /// The gear the shift strategy proposes.
     fn propose_gear(&self, input: &ShiftInput) -> usize;
+
+    /// [`LapStrategy::target_speed_from`] as a [`Piece`] for a lane's cache: a profile's segment
+    /// (its values are the target's at every distance in its range), and the segment found. By
+    /// default the target at `distance_m` only ([`Piece::once`]: looked up again each step).
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        let (v, i) = self.target_speed_from(hint, distance_m);
+        (Piece::once([v]), i)
+    }
+    /// [`LapStrategy::battery_current_cap_from`] as a [`Piece`], with `default_a` where there is
+    /// no cap (as [`LapStrategy::target_speed_piece`]).
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        let (v, i) = self.battery_current_cap_from(hint, distance_m);
+        (Piece::once([v.unwrap_or(default_a)]), i)
+    }
 }
 
 impl<T: LapStrategy + ?Sized> LapStrategy for &T {
@@ -119,6 +141,19 @@ impl<T: LapStrategy + ?Sized> LapStrategy for &T {
     #[inline(always)]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         (**self).propose_gear(input)
+    }
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        (**self).target_speed_piece(hint, distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        (**self).battery_current_cap_piece(hint, distance_m, default_a)
     }
 }
 
@@ -150,6 +185,25 @@ impl<S: ShiftPolicy> LapStrategy for Strategy<S> {
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         self.shift.propose(input)
+    }
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        self.target_speed_mps.piece_from(hint, distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        match &self.battery_current_cap_a {
+            None => (
+                Piece::constant([default_a], f64::NEG_INFINITY, f64::INFINITY),
+                hint,
+            ),
+            Some(c) => c.piece_from(hint, distance_m),
+        }
     }
 }
 
