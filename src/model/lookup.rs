@@ -18,7 +18,7 @@
 //! implementor's own formula) gives a piece of its value at one query with an empty range
 //! ([`Piece::once`]): every query misses, and the value is the lookup's own, recomputed each step.
 
-use super::real::{Mask, Real};
+use super::real::{Mask, Real, true_lanes};
 
 /// One segment of a piecewise-linear lookup of `N` values over one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,10 +141,7 @@ impl<R: Real, const N: usize> Cached<R, N> {
     pub fn lookup(&mut self, x: R, mut refill: impl FnMut(usize, f64) -> Piece<N>) -> [R; N] {
         let miss = !self.hits(x);
         if miss.any() {
-            let mut bits = miss.bits();
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
+            for i in true_lanes(miss) {
                 let p = refill(i, x.lane(i));
                 self.set_lane(i, &p);
             }
@@ -224,10 +221,7 @@ impl<R: Real> Cached2<R> {
     ) -> R {
         let miss = want & !(self.x.hits(x) & self.y.hits(y));
         if miss.any() {
-            let mut bits = miss.bits();
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
+            for i in true_lanes(miss) {
                 let p = refill(i, x.lane(i), y.lane(i));
                 self.set_lane(i, &p);
             }
@@ -240,6 +234,106 @@ impl<R: Real> Cached2<R> {
 mod tests {
     use super::*;
     use crate::model::real::Lanes;
+    use crate::model::table::{Table1, Table2};
+    use crate::model::track::Track;
+
+    fn grid(lo: f64, hi: f64, n: usize, nodes: &[f64]) -> Vec<f64> {
+        let mut xs: Vec<f64> = (0..=n)
+            .map(|k| lo + (hi - lo) * k as f64 / n as f64)
+            .collect();
+        xs.extend_from_slice(nodes);
+        xs
+    }
+
+    /// A piece found for `x` gives the table's value at `x` and at every query in its range.
+    fn check<const N: usize>(
+        xs: &[f64],
+        piece: impl Fn(usize, f64) -> Piece<N>,
+        want: impl Fn(f64) -> [f64; N],
+    ) {
+        for &x in xs {
+            for hint in [0, 1, 3, 7, 20, 1000] {
+                let p = piece(hint, x);
+                for &x2 in xs
+                    .iter()
+                    .filter(|&&x2| x2 == x || (p.lo <= x2 && x2 < p.hi))
+                {
+                    let (got, want) = (p.values(x2), want(x2));
+                    for k in 0..N {
+                        assert_eq!(
+                            got[k].to_bits(),
+                            want[k].to_bits(),
+                            "x {x}, x2 {x2}, hint {hint}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pieces_give_the_tables_bits_over_their_range() {
+        let pts: Vec<f64> = (0..30).map(|i| i as f64 * 5.0 + (i as f64).sin()).collect();
+        let ys: Vec<f64> = (0..30)
+            .map(|i| (i as f64 * 0.7).cos() * 3.0 + 0.1)
+            .collect();
+        let t = Table1::new("x", pts.clone(), ys).unwrap();
+        let xs = grid(-5.0, 155.0, 300, &pts);
+        check(&xs, |h, x| t.piece_from(h, x).0, |x| [t.eval(x)]);
+
+        let (cx, cy): (Vec<f64>, Vec<f64>) = (
+            (0..8).map(f64::from).collect(),
+            (0..6).map(|j| 100.0 * j as f64).collect(),
+        );
+        let z: Vec<f64> = (0..48).map(|k| (k as f64 * 0.37).sin()).collect();
+        let m = Table2::new("i", cx, "rpm", cy, z).unwrap();
+        let (xs, ys) = (grid(-1.0, 8.0, 40, &[]), grid(-50.0, 560.0, 40, &[]));
+        for &x in &xs {
+            for &y in &ys {
+                for hint in [(0, 0), (3, 2), (9, 9)] {
+                    let p = m.piece_near(hint, x, y).0;
+                    let mut c = Cached2::<f64>::empty();
+                    c.set_lane(0, &p);
+                    assert_eq!(
+                        c.value(x, y).to_bits(),
+                        m.eval(x, y).to_bits(),
+                        "({x}, {y})"
+                    );
+                    for (&x2, &y2) in xs.iter().zip(&ys) {
+                        if p.x.lo <= x2 && x2 < p.x.hi && p.y.lo <= y2 && y2 < p.y.hi {
+                            assert_eq!(c.value(x2, y2).to_bits(), m.eval(x2, y2).to_bits());
+                        }
+                    }
+                }
+            }
+        }
+
+        let nodes: Vec<f64> = (0..40)
+            .map(|i| i as f64 * 5.0 + 0.3 * (i as f64).sin())
+            .collect();
+        let elevation: Vec<f64> = (0..40).map(|i| (i as f64 * 0.3).sin() * 2.0).collect();
+        let curvature: Vec<f64> = (0..40).map(|i| 0.02 * (i as f64 * 0.4).cos()).collect();
+        let track = Track::closed_loop(nodes.clone(), elevation, 201.0)
+            .unwrap()
+            .with_corner_envelope(&curvature, 3.0, 0.5)
+            .unwrap();
+        let xs = grid(-10.0, 215.0, 400, &nodes);
+        let point = |x: f64| {
+            let p = track.at(x);
+            [p.elevation_m, p.sin_grade, p.cos_grade, p.speed_limit_mps]
+        };
+        check(&xs, |h, x| track.piece_from(h, x).0, point);
+        let flat = Track::flat(100.0);
+        let point = |x: f64| {
+            let p = flat.at(x);
+            [p.elevation_m, p.sin_grade, p.cos_grade, p.speed_limit_mps]
+        };
+        check(
+            &grid(-5.0, 105.0, 50, &[]),
+            |h, x| flat.piece_from(h, x).0,
+            point,
+        );
+    }
 
     #[test]
     fn a_constant_piece_gives_its_value_to_the_bit() {

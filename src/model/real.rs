@@ -11,7 +11,9 @@
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
 /// A lane mask: one truth value per lane.
-pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> {
+pub trait Mask:
+    Copy + std::fmt::Debug + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self>
+{
     /// The same truth value in every lane.
     fn splat(b: bool) -> Self;
     /// True if any lane is true.
@@ -20,6 +22,19 @@ pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output
     fn lane(self, i: usize) -> bool;
     /// One bit per lane, lane `i` at bit `i`.
     fn bits(self) -> u32;
+}
+
+/// The lanes of `m` that are true, in order.
+#[inline(always)]
+pub fn true_lanes<M: Mask>(m: M) -> impl Iterator<Item = usize> {
+    let mut bits = m.bits();
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            i
+        })
+    })
 }
 
 /// A number of the step kernel: one car's value (`f64`) or W cars' values side by side.

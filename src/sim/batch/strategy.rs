@@ -10,7 +10,7 @@ use crate::model::shift::{
     propose_in_section,
 };
 use crate::model::table::{Axis, Table1};
-use crate::sim::step::{LapStrategy, Strategy};
+use crate::sim::step::{LapStrategy, ShiftHold, Strategy};
 
 /// Distance knots of a profile shared by the whole population.
 #[derive(Debug, Clone, PartialEq)]
@@ -272,6 +272,45 @@ impl LapStrategy for LaneStrategy<'_> {
                 (Some(Axis::interpolate(self.cap_a, i, t)), i)
             }
         }
+    }
+
+    /// Between two section ends the same rule holds (the first section that contains the
+    /// distance, or none); within it `propose_gear` keeps `gear` while the motor speed is neither
+    /// above the up threshold (in a gear below the top) nor below the down one (above the
+    /// lowest), and in a section never above its highest gear.
+    fn shift_hold(&self, gear: usize, distance_m: f64) -> Option<ShiftHold> {
+        let d = distance_m;
+        let (mut from_m, mut to_m) = (f64::NEG_INFINITY, f64::INFINITY);
+        for &(a, b) in self.sections {
+            for end in [a, b] {
+                if end <= d {
+                    from_m = from_m.max(end);
+                } else {
+                    to_m = to_m.min(end);
+                }
+            }
+        }
+        let last = self.up_rpm.len() - 1;
+        let (up, down) = match self.sections.iter().position(|&(a, b)| a <= d && d < b) {
+            None => (self.up_rpm[gear], self.down_rpm[gear]),
+            Some(k) => {
+                let rule = &self.rules[k];
+                if gear > rule.max_gear {
+                    return Some(ShiftHold {
+                        from_m,
+                        to_m,
+                        ..ShiftHold::NONE
+                    });
+                }
+                (rule.up_rpm, rule.down_rpm)
+            }
+        };
+        Some(ShiftHold {
+            low_rpm: if gear > 0 { down } else { f64::NEG_INFINITY },
+            high_rpm: if gear < last { up } else { f64::INFINITY },
+            from_m,
+            to_m,
+        })
     }
 
     #[inline(always)]

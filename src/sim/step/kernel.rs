@@ -8,12 +8,12 @@
 //! gathers), the shift policy (a strategy's own code) and the lap statuses.
 
 use super::lanes::{LaneConsts, State};
-use super::{Kernel, LapStatus, LapStrategy};
+use super::{Kernel, LapStatus, LapStrategy, ShiftHold};
 use crate::model::Car;
 use crate::model::breaker::{BreakerDecay, TripAction, heat_of};
 use crate::model::controller::Delivery;
 use crate::model::motor::RPM_TO_RAD_PER_S;
-use crate::model::real::{Mask, Real};
+use crate::model::real::{Mask, Real, true_lanes};
 use crate::model::shift::{ShiftInput, jump_gear};
 use crate::model::track::Track;
 use crate::model::vehicle::{acceleration_of, integrate_of, road_load_of, time_to_cover_of};
@@ -52,7 +52,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     st: &mut State<R>,
 ) -> Computed<R> {
     let zero = R::splat(0.0);
-    let active = R::mask_from(|i| R::of(&st.status, i) == LapStatus::Running);
+    let active = st.running;
     let dt = k.dt_s;
     let s = st.distance_m;
     let v = st.speed_mps;
@@ -120,26 +120,36 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         demand = R::select(lane.lagged, lag, demand);
     }
 
-    // Gear: the policy proposes, the timing rules dispose.
+    // Gear: the policy proposes, the timing rules dispose. Each lane's gear factors are cached
+    // (refreshed where its gear changed), and so is the band of motor speeds in which its policy
+    // holds the gear (`LapStrategy::shift_hold`): a lane inside it is not asked.
     let gears = &car.gears;
-    let rpm_in = |gear: &R::Of<u32>| v * R::from_fn(|i| gears.rpm_per_mps[R::of(gear, i) as usize]);
-    let rpm_before = rpm_in(&st.gear);
+    let gc = &mut st.cache.gear;
+    let stale = !gc.ok;
+    if stale.any() {
+        for i in true_lanes(stale) {
+            gc.set_gear(i, gears, R::of(&st.gear, i) as usize);
+        }
+        gc.ok = R::Mask::splat(true);
+    }
+    let rpm_before = v * gc.rpm_per_mps;
     let interval = (st.time_s - st.last_shift_s).ge(R::splat(car.shift_timing.min_interval_s));
     let may_shift = active & interval;
+    let unknown = may_shift & !(s.ge(gc.from_m) & s.lt(gc.to_m));
+    if unknown.any() {
+        for i in true_lanes(unknown) {
+            let now = R::of(&st.gear, i) as usize;
+            let hold = R::of(strategy, i).shift_hold(now, s.lane(i));
+            gc.set_hold(i, &hold.unwrap_or(ShiftHold::NONE));
+        }
+    }
+    let holds = rpm_before.ge(gc.low_rpm) & rpm_before.le(gc.high_rpm);
     let mut gear = st.gear;
     let mut shifts = st.shifts;
-    let (rpm_before_of, s_of) = (rpm_before.to_of(), s.to_of());
     let mut shifted_of: R::Of<bool> = R::splat_of(false);
-    for i in 0..R::LANES {
-        if !may_shift.lane(i) {
-            continue;
-        }
+    for i in true_lanes(may_shift & !holds) {
         let now = R::of(&gear, i) as usize;
-        let (lane_strategy, rpm, distance_m) = (
-            R::of(strategy, i),
-            R::of(&rpm_before_of, i),
-            R::of(&s_of, i),
-        );
+        let (lane_strategy, rpm, distance_m) = (R::of(strategy, i), rpm_before.lane(i), s.lane(i));
         let mut proposed = lane_strategy.propose_gear(&ShiftInput {
             gear: now,
             motor_speed_rpm: rpm,
@@ -161,8 +171,10 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
             *R::of_mut(&mut gear, i) = proposed as u32;
             *R::of_mut(&mut shifts, i) += 1;
             *R::of_mut(&mut shifted_of, i) = true;
+            gc.set_gear(i, gears, proposed);
         }
     }
+    let (rpm_per_mps, force_per_nm) = (gc.rpm_per_mps, gc.force_per_nm);
     let shifted = R::mask_from(|i| R::of(&shifted_of, i));
     let last_shift = R::select(shifted, st.time_s, st.last_shift_s);
     let shift_until = R::select(
@@ -170,7 +182,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         st.time_s + car.shift_timing.duration_s,
         st.shift_until_s,
     );
-    let rpm = rpm_in(&gear);
+    let rpm = v * rpm_per_mps;
     let omega = rpm * RPM_TO_RAD_PER_S;
 
     // Controller and motor.
@@ -216,7 +228,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
             piece
         });
     let torque = R::select(pulling, map.max(zero), zero);
-    let tractive = torque * R::from_fn(|i| gears.force_per_nm[R::of(&gear, i) as usize]);
+    let tractive = torque * force_per_nm;
     let cutoff = active
         & (elec
             .battery_voltage_v
@@ -357,6 +369,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let timed_out = running & !stalled & time.ge(R::splat(k.sim.time_limit_s));
     // A lane whose lap goes on keeps its status (`Running`): only an ending or a trip is written.
     let ends_lap = cutoff | failed | (ok & !(running & !stalled & !timed_out));
+    st.running = active & !ends_lap;
     if (ends_lap | trip).any() {
         for i in 0..R::LANES {
             if trip.lane(i) {

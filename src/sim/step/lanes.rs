@@ -140,6 +140,8 @@ pub struct State<R: Real> {
     pub(crate) shift_until_s: R,
     pub(crate) still_s: R,
     pub(crate) status: R::Of<LapStatus>,
+    /// `status` is `Running`.
+    pub(crate) running: R::Mask,
     pub(crate) hints: R::Of<Hints>,
     pub(crate) battery_energy_j: R,
     pub(crate) charge_c: R,
@@ -166,6 +168,68 @@ pub(crate) struct Caches<R: Real> {
     pub cell: Cached<R, 2>,
     /// The motor's torque map by current and speed.
     pub motor: Cached2<R>,
+    /// The gear's factors and where the shift policy holds it.
+    pub gear: GearCache<R>,
+}
+
+/// Each lane's gear factors ([`crate::model::drivetrain::GearTable`]) and the
+/// [`super::ShiftHold`] of its shift policy in that gear.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GearCache<R: Real> {
+    /// The factors below are those of the lane's gear.
+    pub ok: R::Mask,
+    /// Motor rpm per m/s.
+    pub rpm_per_mps: R,
+    /// Force at the wheel per motor N·m, N/(N·m).
+    pub force_per_nm: R,
+    /// The hold's band, rpm.
+    pub low_rpm: R,
+    /// See `low_rpm`.
+    pub high_rpm: R,
+    /// The hold's stretch, m (NaN: no hold known).
+    pub from_m: R,
+    /// See `from_m`.
+    pub to_m: R,
+}
+
+impl<R: Real> GearCache<R> {
+    #[inline(always)]
+    fn empty() -> Self {
+        let nan = R::splat(f64::NAN);
+        Self {
+            ok: R::Mask::splat(false),
+            rpm_per_mps: nan,
+            force_per_nm: nan,
+            low_rpm: nan,
+            high_rpm: nan,
+            from_m: nan,
+            to_m: nan,
+        }
+    }
+
+    /// Lane `i`'s gear is `gear` (factors from `gears`); its hold is not known.
+    #[inline(always)]
+    pub fn set_gear(&mut self, i: usize, gears: &crate::model::drivetrain::GearTable, gear: usize) {
+        self.rpm_per_mps.set_lane(i, gears.rpm_per_mps[gear]);
+        self.force_per_nm.set_lane(i, gears.force_per_nm[gear]);
+        self.from_m.set_lane(i, f64::NAN);
+    }
+
+    /// Lane `i`'s hold.
+    #[inline(always)]
+    pub fn set_hold(&mut self, i: usize, h: &super::ShiftHold) {
+        self.low_rpm.set_lane(i, h.low_rpm);
+        self.high_rpm.set_lane(i, h.high_rpm);
+        self.from_m.set_lane(i, h.from_m);
+        self.to_m.set_lane(i, h.to_m);
+    }
+
+    #[inline(always)]
+    fn clear_lane(&mut self, i: usize) {
+        let ok = self.ok;
+        self.ok = R::mask_from(|j| j != i && ok.lane(j));
+        self.from_m.set_lane(i, f64::NAN);
+    }
 }
 
 impl<R: Real> Caches<R> {
@@ -177,6 +241,7 @@ impl<R: Real> Caches<R> {
             cap: Cached::empty(),
             cell: Cached::empty(),
             motor: Cached2::empty(),
+            gear: GearCache::empty(),
         }
     }
 
@@ -187,6 +252,7 @@ impl<R: Real> Caches<R> {
         self.cap.clear_lane(i);
         self.cell.clear_lane(i);
         self.motor.clear_lane(i);
+        self.gear.clear_lane(i);
     }
 }
 
@@ -215,6 +281,7 @@ impl<R: Real> State<R> {
             shift_until_s: R::splat(st.shift_until_s),
             still_s: R::splat(st.still_s),
             status: R::splat_of(st.status),
+            running: b(st.status == LapStatus::Running),
             hints: R::splat_of(st.hints),
             battery_energy_j: R::splat(t.battery_energy_j),
             charge_c: R::splat(t.charge_c),
@@ -258,6 +325,7 @@ impl<R: Real> State<R> {
         );
         self.breaker_open = (m & one.breaker_open) | (!m & self.breaker_open);
         self.held_back = (m & one.held_back) | (!m & self.held_back);
+        self.running = (m & one.running) | (!m & self.running);
         *R::of_mut(&mut self.gear, i) = st.gear as u32;
         *R::of_mut(&mut self.status, i) = st.status;
         *R::of_mut(&mut self.hints, i) = st.hints;

@@ -99,6 +99,15 @@ pub trait LapStrategy {
     /// The gear the shift strategy proposes.
     fn propose_gear(&self, input: &ShiftInput) -> usize;
 
+    /// Where the shift policy holds gear `gear` around `distance_m`: `propose_gear` returns
+    /// `gear` for every motor speed in the band and distance in the stretch of the
+    /// [`ShiftHold`] (`None`: not known; the kernel then asks `propose_gear` every step).
+    #[inline(always)]
+    fn shift_hold(&self, gear: usize, distance_m: f64) -> Option<ShiftHold> {
+        let _ = (gear, distance_m);
+        None
+    }
+
     /// [`LapStrategy::target_speed_from`] as a [`Piece`] for a lane's cache: a profile's segment
     /// (its values are the target's at every distance in its range), and the segment found. By
     /// default the target at `distance_m` only ([`Piece::once`]: looked up again each step).
@@ -141,6 +150,10 @@ impl<T: LapStrategy + ?Sized> LapStrategy for &T {
     #[inline(always)]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         (**self).propose_gear(input)
+    }
+    #[inline(always)]
+    fn shift_hold(&self, gear: usize, distance_m: f64) -> Option<ShiftHold> {
+        (**self).shift_hold(gear, distance_m)
     }
     #[inline(always)]
     fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
@@ -205,6 +218,30 @@ impl<S: ShiftPolicy> LapStrategy for Strategy<S> {
             Some(c) => c.piece_from(hint, distance_m),
         }
     }
+}
+
+/// Where a shift policy holds its gear ([`LapStrategy::shift_hold`]): at a motor speed from
+/// `low_rpm` to `high_rpm` (both included) and a distance from `from_m` up to `to_m`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShiftHold {
+    /// Lowest motor speed held, rpm.
+    pub low_rpm: f64,
+    /// Highest motor speed held, rpm.
+    pub high_rpm: f64,
+    /// Start of the stretch, m.
+    pub from_m: f64,
+    /// End of the stretch (not included), m.
+    pub to_m: f64,
+}
+
+impl ShiftHold {
+    /// No motor speed and no distance: the policy is asked.
+    pub const NONE: ShiftHold = ShiftHold {
+        low_rpm: f64::INFINITY,
+        high_rpm: f64::NEG_INFINITY,
+        from_m: f64::NAN,
+        to_m: f64::NAN,
+    };
 }
 
 /// The per-lane constants derived once from a lane's [`VehicleParams`], so that the step only
