@@ -12,7 +12,7 @@
 use super::{StateChunk, StrategyBatch};
 use crate::model::Car;
 use crate::model::plant::PlantLane;
-use crate::model::real::Real;
+use crate::model::real::{Mask, Real};
 #[cfg(target_arch = "x86_64")]
 use crate::model::real_x86::{F64x4, F64x8};
 use crate::model::track::Track;
@@ -198,12 +198,17 @@ fn run_lanes<R: Real>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
     let mut next = Some(first);
     let mut busy = 0usize;
     let mut steps = 0u64;
+    let mut queued = true;
     loop {
         for j in 0..R::LANES {
+            if !queued || busy == R::LANES {
+                break;
+            }
             if R::of(&slot, j) != EMPTY {
                 continue;
             }
             let Some(lane) = next.take().or_else(|| pop(ch)) else {
+                queued = false;
                 break;
             };
             load_slot(
@@ -224,6 +229,10 @@ fn run_lanes<R: Real>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
         }
         advance(sh.car, sh.track, sh.kernel, &consts, &strategy, &mut state);
         steps += busy as u64;
+        // Only a step that ended a lap (or a register with empty slots) has slots to store.
+        if busy == R::LANES && !(!state.running).any() {
+            continue;
+        }
         for j in 0..R::LANES {
             let lane = R::of(&slot, j);
             if lane != EMPTY && R::of(&state.status, j) != LapStatus::Running {
