@@ -23,7 +23,8 @@ macro_rules! simd_real {
         select: |$sm:ident, $sa:ident, $sb:ident| $select:expr,
         mand: |$ma:ident, $mb:ident| $mand:expr, mor: |$oa:ident, $ob:ident| $mor:expr,
         mnot: |$nm:ident| $mnot:expr, msplat: |$bs:ident| $msplat:expr,
-        mbits: |$bm:ident| $mbits:expr
+        mbits: |$bm:ident| $mbits:expr,
+        set: |$ta:ident, $ti:ident, $tx:ident| $set:expr
     ) => {
         /// W f64 lanes in one register.
         #[derive(Debug, Clone, Copy)]
@@ -151,9 +152,11 @@ macro_rules! simd_real {
             }
             #[inline(always)]
             fn set_lane(&mut self, i: usize, x: f64) {
-                let mut a = self.array();
-                a[i] = x;
-                *self = Self::of_array(a);
+                // A blend in the register: writing the lane through memory would stall the next
+                // load of the whole register (a failed store forwarding).
+                let ($ta, $ti, $tx) = (self.0, i, x);
+                // SAFETY: as above.
+                self.0 = unsafe { $set };
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -259,7 +262,8 @@ simd_real!(
     select: |m, a, b| _mm512_mask_blend_pd(m, b, a),
     mand: |a, b| a & b, mor: |a, b| a | b, mnot: |a| !a,
     msplat: |b| if b { 0xff } else { 0 },
-    mbits: |m| m as u32
+    mbits: |m| m as u32,
+    set: |a, i, x| _mm512_mask_blend_pd(1 << i, a, _mm512_set1_pd(x))
 );
 
 simd_real!(
@@ -274,5 +278,13 @@ simd_real!(
     mor: |a, b| _mm256_or_pd(a, b),
     mnot: |a| _mm256_xor_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
     msplat: |b| _mm256_castsi256_pd(_mm256_set1_epi64x(if b { -1 } else { 0 })),
-    mbits: |m| _mm256_movemask_pd(m) as u32
+    mbits: |m| _mm256_movemask_pd(m) as u32,
+    set: |a, i, x| _mm256_blendv_pd(
+        a,
+        _mm256_set1_pd(x),
+        _mm256_castsi256_pd(_mm256_cmpeq_epi64(
+            _mm256_set1_epi64x(i as i64),
+            _mm256_setr_epi64x(0, 1, 2, 3)
+        ))
+    )
 );
