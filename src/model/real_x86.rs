@@ -288,3 +288,183 @@ simd_real!(
         ))
     )
 );
+
+/// Two registers of 8 lanes stepped side by side (16 lanes; AVX-512). The step is one long
+/// chain of dependent operations (its divisions and square roots have long latencies), and one
+/// step of a register waits for the one before; two independent registers give the CPU a second
+/// chain to run while the first waits. Each operation is its half's, so each lane computes the
+/// scalar step's bits.
+#[derive(Debug, Clone, Copy)]
+pub struct F64x8x2(pub F64x8, pub F64x8);
+
+/// One truth value per lane of an [`F64x8x2`].
+#[derive(Debug, Clone, Copy)]
+pub struct M8x2(pub M8, pub M8);
+
+const HALF: usize = 8;
+
+macro_rules! pair_op {
+    ($tr:ident, $f:ident) => {
+        impl $tr for F64x8x2 {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                Self(self.0.$f(o.0), self.1.$f(o.1))
+            }
+        }
+        impl $tr<f64> for F64x8x2 {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: f64) -> Self {
+                Self(self.0.$f(o), self.1.$f(o))
+            }
+        }
+    };
+}
+pair_op!(Add, add);
+pair_op!(Sub, sub);
+pair_op!(Mul, mul);
+pair_op!(Div, div);
+
+impl Neg for F64x8x2 {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self(-self.0, -self.1)
+    }
+}
+
+impl BitAnd for M8x2 {
+    type Output = Self;
+    #[inline(always)]
+    fn bitand(self, o: Self) -> Self {
+        Self(self.0 & o.0, self.1 & o.1)
+    }
+}
+impl BitOr for M8x2 {
+    type Output = Self;
+    #[inline(always)]
+    fn bitor(self, o: Self) -> Self {
+        Self(self.0 | o.0, self.1 | o.1)
+    }
+}
+impl Not for M8x2 {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        Self(!self.0, !self.1)
+    }
+}
+impl Mask for M8x2 {
+    #[inline(always)]
+    fn splat(b: bool) -> Self {
+        Self(M8::splat(b), M8::splat(b))
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.bits() != 0
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> bool {
+        (self.bits() >> i) & 1 == 1
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        self.0.bits() | self.1.bits() << HALF
+    }
+}
+
+impl Real for F64x8x2 {
+    type Mask = M8x2;
+    type Of<T: Copy> = [T; 2 * HALF];
+    const LANES: usize = 2 * HALF;
+
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Self(F64x8::splat(x), F64x8::splat(x))
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        if i < HALF {
+            self.0.lane(i)
+        } else {
+            self.1.lane(i - HALF)
+        }
+    }
+    #[inline(always)]
+    fn set_lane(&mut self, i: usize, x: f64) {
+        if i < HALF {
+            self.0.set_lane(i, x)
+        } else {
+            self.1.set_lane(i - HALF, x)
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Self(self.0.sqrt(), self.1.sqrt())
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Self(self.0.abs(), self.1.abs())
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> M8x2 {
+        M8x2(self.0.lt(o.0), self.1.lt(o.1))
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> M8x2 {
+        M8x2(self.0.le(o.0), self.1.le(o.1))
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> M8x2 {
+        M8x2(self.0.eq(o.0), self.1.eq(o.1))
+    }
+    #[inline(always)]
+    fn select(m: M8x2, a: Self, b: Self) -> Self {
+        Self(F64x8::select(m.0, a.0, b.0), F64x8::select(m.1, a.1, b.1))
+    }
+    #[inline(always)]
+    fn max_num(self, o: Self) -> Self {
+        Self(self.0.max_num(o.0), self.1.max_num(o.1))
+    }
+    #[inline(always)]
+    fn min_num(self, o: Self) -> Self {
+        Self(self.0.min_num(o.0), self.1.min_num(o.1))
+    }
+    #[inline(always)]
+    fn mask_from(mut f: impl FnMut(usize) -> bool) -> M8x2 {
+        let bits: [bool; 2 * HALF] = std::array::from_fn(&mut f);
+        M8x2(
+            F64x8::mask_from(|i| bits[i]),
+            F64x8::mask_from(|i| bits[i + HALF]),
+        )
+    }
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Self::from_of(&std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn to_of(self) -> [f64; 2 * HALF] {
+        let (a, b) = (self.0.to_of(), self.1.to_of());
+        std::array::from_fn(|i| if i < HALF { a[i] } else { b[i - HALF] })
+    }
+    #[inline(always)]
+    fn from_of(a: &[f64; 2 * HALF]) -> Self {
+        Self(
+            F64x8::from_of(&std::array::from_fn(|i| a[i])),
+            F64x8::from_of(&std::array::from_fn(|i| a[i + HALF])),
+        )
+    }
+    #[inline(always)]
+    fn of<T: Copy>(a: &[T; 2 * HALF], i: usize) -> T {
+        a[i]
+    }
+    #[inline(always)]
+    fn of_mut<T: Copy>(a: &mut [T; 2 * HALF], i: usize) -> &mut T {
+        &mut a[i]
+    }
+    #[inline(always)]
+    fn splat_of<T: Copy>(t: T) -> [T; 2 * HALF] {
+        [t; 2 * HALF]
+    }
+}

@@ -3,9 +3,11 @@
 //! chunk's queue, so that a chunk never waits for its slowest lane with empty slots.
 //!
 //! **Dispatch.** `pulp` detects the instruction set at run time and runs the chunk inside a
-//! `#[target_feature]` region: AVX-512 (`x86-v4`) with 8 lanes, AVX2 + FMA (`x86-v3`) with 4, and
-//! otherwise the scalar path (each lane run to its end by the scalar step). The kernel is
-//! inlined into that region, so each lane-wise operation compiles to one vector instruction.
+//! `#[target_feature]` region: AVX-512 (`x86-v4`) with 8 lanes a register, two registers side by
+//! side (`F64x8x2`: 16 slots, so that one register's long division and square-root chain runs
+//! while the other's waits), AVX2 + FMA (`x86-v3`) with 4, and otherwise the scalar path (each
+//! lane run to its end by the scalar step). The kernel is inlined into that region, so each
+//! lane-wise operation compiles to one vector instruction (two for the pair).
 //! FMA is enabled but never used: Rust does not contract `a * b + c`, so every lane computes the
 //! scalar step's bits.
 
@@ -14,7 +16,7 @@ use crate::model::Car;
 use crate::model::plant::PlantLane;
 use crate::model::real::{Mask, Real};
 #[cfg(target_arch = "x86_64")]
-use crate::model::real_x86::{F64x4, F64x8};
+use crate::model::real_x86::{F64x4, F64x8x2};
 use crate::model::track::Track;
 use crate::sim::step::{Kernel, Lane, LaneConsts, LapStatus, State, advance};
 
@@ -139,7 +141,7 @@ pub(super) fn run_chunk(isa: Isa, sh: Shared, ch: &mut StateChunk, base: usize) 
             let simd = pulp::x86::V4::try_new().expect("AVX-512 is available");
             pulp::Simd::vectorize(
                 simd,
-                Chunk::<F64x8> {
+                Chunk::<F64x8x2> {
                     sh,
                     ch,
                     base,
