@@ -51,6 +51,12 @@ impl<const N: usize> Piece<N> {
         }
     }
 
+    /// Values that hold for every query.
+    #[inline(always)]
+    pub fn everywhere(y: [f64; N]) -> Self {
+        Self::constant(y, f64::NEG_INFINITY, f64::INFINITY)
+    }
+
     /// The values of one query only (the next query looks up again).
     #[inline(always)]
     pub fn once(y: [f64; N]) -> Self {
@@ -338,7 +344,7 @@ mod tests {
     #[test]
     fn a_constant_piece_gives_its_value_to_the_bit() {
         for y in [0.0, -0.0, 1.5, -3.25e-300, f64::INFINITY, f64::NEG_INFINITY] {
-            let p = Piece::constant([y], f64::NEG_INFINITY, f64::INFINITY);
+            let p = Piece::everywhere([y]);
             for x in [
                 -1e300,
                 -1.0,

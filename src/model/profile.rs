@@ -45,10 +45,7 @@ impl Profile {
     #[inline(always)]
     pub fn piece_from(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
         match self {
-            Profile::Constant(v) => (
-                Piece::constant([*v], f64::NEG_INFINITY, f64::INFINITY),
-                hint,
-            ),
+            Profile::Constant(v) => (Piece::everywhere([*v]), hint),
             Profile::Table(t) => t.piece_from(hint, distance_m),
         }
     }

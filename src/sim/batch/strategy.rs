@@ -326,10 +326,7 @@ impl LapStrategy for LaneStrategy<'_> {
         default_a: f64,
     ) -> (Piece<1>, usize) {
         match self.cap_axis {
-            None => (
-                Piece::constant([default_a], f64::NEG_INFINITY, f64::INFINITY),
-                hint,
-            ),
+            None => (Piece::everywhere([default_a]), hint),
             Some(a) => knot_piece(a, self.cap_a, hint, distance_m),
         }
     }

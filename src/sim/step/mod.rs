@@ -211,10 +211,7 @@ impl<S: ShiftPolicy> LapStrategy for Strategy<S> {
         default_a: f64,
     ) -> (Piece<1>, usize) {
         match &self.battery_current_cap_a {
-            None => (
-                Piece::constant([default_a], f64::NEG_INFINITY, f64::INFINITY),
-                hint,
-            ),
+            None => (Piece::everywhere([default_a]), hint),
             Some(c) => c.piece_from(hint, distance_m),
         }
     }
