@@ -11,13 +11,30 @@
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
 /// A lane mask: one truth value per lane.
-pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> {
+pub trait Mask:
+    Copy + std::fmt::Debug + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self>
+{
     /// The same truth value in every lane.
     fn splat(b: bool) -> Self;
     /// True if any lane is true.
     fn any(self) -> bool;
     /// Lane `i`.
     fn lane(self, i: usize) -> bool;
+    /// One bit per lane, lane `i` at bit `i`.
+    fn bits(self) -> u32;
+}
+
+/// The lanes of `m` that are true, in order.
+#[inline(always)]
+pub fn true_lanes<M: Mask>(m: M) -> impl Iterator<Item = usize> {
+    let mut bits = m.bits();
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            i
+        })
+    })
 }
 
 /// A number of the step kernel: one car's value (`f64`) or W cars' values side by side.
@@ -116,6 +133,10 @@ impl Mask for bool {
     #[inline(always)]
     fn lane(self, _: usize) -> bool {
         self
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        self as u32
     }
 }
 
@@ -274,6 +295,10 @@ impl<const W: usize> Mask for LaneMask<W> {
     #[inline(always)]
     fn lane(self, i: usize) -> bool {
         self.0[i]
+    }
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        (0..W).fold(0, |a, i| a | (self.0[i] as u32) << i)
     }
 }
 

@@ -3,13 +3,14 @@
 
 use super::BatchError;
 
+use crate::model::lookup::Piece;
 use crate::model::profile::Profile;
 use crate::model::shift::{
     SectionRule, ShiftInput, ShiftSection, ThresholdShift, Thresholds, propose_by_thresholds,
     propose_in_section,
 };
 use crate::model::table::{Axis, Table1};
-use crate::sim::step::{LapStrategy, Strategy};
+use crate::sim::step::{LapStrategy, ShiftHold, Strategy};
 
 /// Distance knots of a profile shared by the whole population.
 #[derive(Debug, Clone, PartialEq)]
@@ -273,6 +274,63 @@ impl LapStrategy for LaneStrategy<'_> {
         }
     }
 
+    /// Between two section ends the same rule holds (the first section that contains the
+    /// distance, or none); within it `propose_gear` keeps `gear` while the motor speed is neither
+    /// above the up threshold (in a gear below the top) nor below the down one (above the
+    /// lowest), and in a section never above its highest gear.
+    fn shift_hold(&self, gear: usize, distance_m: f64) -> Option<ShiftHold> {
+        let d = distance_m;
+        let (mut from_m, mut to_m) = (f64::NEG_INFINITY, f64::INFINITY);
+        for &(a, b) in self.sections {
+            for end in [a, b] {
+                if end <= d {
+                    from_m = from_m.max(end);
+                } else {
+                    to_m = to_m.min(end);
+                }
+            }
+        }
+        let last = self.up_rpm.len() - 1;
+        let (up, down) = match self.sections.iter().position(|&(a, b)| a <= d && d < b) {
+            None => (self.up_rpm[gear], self.down_rpm[gear]),
+            Some(k) => {
+                let rule = &self.rules[k];
+                if gear > rule.max_gear {
+                    return Some(ShiftHold {
+                        from_m,
+                        to_m,
+                        ..ShiftHold::NONE
+                    });
+                }
+                (rule.up_rpm, rule.down_rpm)
+            }
+        };
+        Some(ShiftHold {
+            low_rpm: if gear > 0 { down } else { f64::NEG_INFINITY },
+            high_rpm: if gear < last { up } else { f64::INFINITY },
+            from_m,
+            to_m,
+        })
+    }
+
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        knot_piece(self.target_axis, self.target_mps, hint, distance_m)
+    }
+
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        match self.cap_axis {
+            None => (Piece::everywhere([default_a]), hint),
+            Some(a) => knot_piece(a, self.cap_a, hint, distance_m),
+        }
+    }
+
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         let d = input.distance_m;
@@ -291,4 +349,13 @@ impl LapStrategy for LaneStrategy<'_> {
             ),
         }
     }
+}
+
+/// The segment of `distance_m` on `axis` (searching forward from `hint`) as a [`Piece`] of the
+/// lane's knot `values` ([`Axis::interpolate`]'s start and rise), and the segment found.
+#[inline(always)]
+fn knot_piece(axis: &Axis, values: &[f64], hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+    let (i, _) = axis.locate_from(hint, distance_m);
+    let ends = &values[i..i + 2];
+    (axis.piece(i, [ends[0]], [ends[1] - ends[0]]), i)
 }

@@ -8,12 +8,12 @@
 //! gathers), the shift policy (a strategy's own code) and the lap statuses.
 
 use super::lanes::{LaneConsts, State};
-use super::{Kernel, LapStatus, LapStrategy};
+use super::{Kernel, LapStatus, LapStrategy, ShiftHold};
 use crate::model::Car;
 use crate::model::breaker::{BreakerDecay, TripAction, heat_of};
 use crate::model::controller::Delivery;
 use crate::model::motor::RPM_TO_RAD_PER_S;
-use crate::model::real::{Mask, Real};
+use crate::model::real::{Mask, Real, true_lanes};
 use crate::model::shift::{ShiftInput, jump_gear};
 use crate::model::track::Track;
 use crate::model::vehicle::{acceleration_of, integrate_of, road_load_of, time_to_cover_of};
@@ -52,46 +52,42 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     st: &mut State<R>,
 ) -> Computed<R> {
     let zero = R::splat(0.0);
-    let active = R::mask_from(|i| R::of(&st.status, i) == LapStatus::Running);
+    let active = st.running;
     let dt = k.dt_s;
     let s = st.distance_m;
     let v = st.speed_mps;
 
-    // Lookups, lane by lane: the road, the strategy's target and cap, the pack. Each lane's
-    // values go to an array, loaded into a register once.
-    let zero_of = R::splat_of(0.0);
-    let mut road_of = [zero_of; 4];
-    let (mut target_of, mut cap_of, mut ocv_of, mut resistance_of) =
-        (zero_of, zero_of, zero_of, zero_of);
-    let (s_of, soc_of) = (s.to_of(), st.soc.to_of());
-    for i in 0..R::LANES {
-        let hints = R::of_mut(&mut st.hints, i);
-        let si = R::of(&s_of, i);
-        let (point, segment) = track.at_from(hints.track as usize, si);
-        hints.track = segment as u32;
-        *R::of_mut(&mut road_of[0], i) = point.elevation_m;
-        *R::of_mut(&mut road_of[1], i) = point.sin_grade;
-        *R::of_mut(&mut road_of[2], i) = point.cos_grade;
-        *R::of_mut(&mut road_of[3], i) = point.speed_limit_mps;
-        let l = R::of(strategy, i);
-        let (target, segment) = l.target_speed_from(hints.target as usize, si);
-        hints.target = segment as u32;
-        *R::of_mut(&mut target_of, i) = target;
-        let (cap, segment) = l.battery_current_cap_from(hints.cap as usize, si);
-        hints.cap = segment as u32;
-        *R::of_mut(&mut cap_of, i) = cap.unwrap_or(car.controller.battery_current_limit_a);
-        let ((ocv, r), segment) = car.battery.cell_near(hints.soc as usize, R::of(&soc_of, i));
-        hints.soc = segment as u32;
-        *R::of_mut(&mut ocv_of, i) = ocv;
-        *R::of_mut(&mut resistance_of, i) = r;
-    }
-    let road = road_of.map(|x| R::from_of(&x));
+    // Lookups: each lane's cached segment gives the value with vector arithmetic; only the
+    // lanes whose query left their segment look it up again, lane by lane (model::lookup).
+    let hints = &mut st.hints;
+    let road = st.cache.road.lookup(s, |i, x| {
+        let h = R::of_mut(hints, i);
+        let (piece, segment) = track.piece_from(h.track as usize, x);
+        h.track = segment as u32;
+        piece
+    });
     let [_, sin_grade, cos_grade, envelope] = road;
-    let strategy_target = R::from_of(&target_of);
-    let strategy_cap = R::from_of(&cap_of);
-    let (ocv, resistance) = car
-        .battery
-        .pack_of((R::from_of(&ocv_of), R::from_of(&resistance_of)));
+    let [strategy_target] = st.cache.target.lookup(s, |i, x| {
+        let h = R::of_mut(hints, i);
+        let (piece, segment) = R::of(strategy, i).target_speed_piece(h.target as usize, x);
+        h.target = segment as u32;
+        piece
+    });
+    let default_cap = car.controller.battery_current_limit_a;
+    let [strategy_cap] = st.cache.cap.lookup(s, |i, x| {
+        let h = R::of_mut(hints, i);
+        let l = R::of(strategy, i);
+        let (piece, segment) = l.battery_current_cap_piece(h.cap as usize, x, default_cap);
+        h.cap = segment as u32;
+        piece
+    });
+    let [cell_ocv, cell_resistance] = st.cache.cell.lookup(st.soc, |i, x| {
+        let h = R::of_mut(hints, i);
+        let (piece, segment) = car.battery.cell_piece_near(h.soc as usize, x);
+        h.soc = segment as u32;
+        piece
+    });
+    let (ocv, resistance) = car.battery.pack_of((cell_ocv, cell_resistance));
 
     // Driver: target speed, capped by the cornering envelope; PID → current demand.
     let mut target = strategy_target.min(envelope);
@@ -124,26 +120,36 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         demand = R::select(lane.lagged, lag, demand);
     }
 
-    // Gear: the policy proposes, the timing rules dispose.
+    // Gear: the policy proposes, the timing rules dispose. Each lane's gear factors are cached
+    // (refreshed where its gear changed), and so is the band of motor speeds in which its policy
+    // holds the gear (`LapStrategy::shift_hold`): a lane inside it is not asked.
     let gears = &car.gears;
-    let rpm_in = |gear: &R::Of<u32>| v * R::from_fn(|i| gears.rpm_per_mps[R::of(gear, i) as usize]);
-    let rpm_before = rpm_in(&st.gear);
+    let gc = &mut st.cache.gear;
+    let stale = !gc.ok;
+    if stale.any() {
+        for i in true_lanes(stale) {
+            gc.set_gear(i, gears, R::of(&st.gear, i) as usize);
+        }
+        gc.ok = R::Mask::splat(true);
+    }
+    let rpm_before = v * gc.rpm_per_mps;
     let interval = (st.time_s - st.last_shift_s).ge(R::splat(car.shift_timing.min_interval_s));
     let may_shift = active & interval;
+    let unknown = may_shift & !(s.ge(gc.from_m) & s.lt(gc.to_m));
+    if unknown.any() {
+        for i in true_lanes(unknown) {
+            let now = R::of(&st.gear, i) as usize;
+            let hold = R::of(strategy, i).shift_hold(now, s.lane(i));
+            gc.set_hold(i, &hold.unwrap_or(ShiftHold::NONE));
+        }
+    }
+    let holds = rpm_before.ge(gc.low_rpm) & rpm_before.le(gc.high_rpm);
     let mut gear = st.gear;
     let mut shifts = st.shifts;
-    let rpm_before_of = rpm_before.to_of();
     let mut shifted_of: R::Of<bool> = R::splat_of(false);
-    for i in 0..R::LANES {
-        if !may_shift.lane(i) {
-            continue;
-        }
+    for i in true_lanes(may_shift & !holds) {
         let now = R::of(&gear, i) as usize;
-        let (lane_strategy, rpm, distance_m) = (
-            R::of(strategy, i),
-            R::of(&rpm_before_of, i),
-            R::of(&s_of, i),
-        );
+        let (lane_strategy, rpm, distance_m) = (R::of(strategy, i), rpm_before.lane(i), s.lane(i));
         let mut proposed = lane_strategy.propose_gear(&ShiftInput {
             gear: now,
             motor_speed_rpm: rpm,
@@ -165,8 +171,10 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
             *R::of_mut(&mut gear, i) = proposed as u32;
             *R::of_mut(&mut shifts, i) += 1;
             *R::of_mut(&mut shifted_of, i) = true;
+            gc.set_gear(i, gears, proposed);
         }
     }
+    let (rpm_per_mps, force_per_nm) = (gc.rpm_per_mps, gc.force_per_nm);
     let shifted = R::mask_from(|i| R::of(&shifted_of, i));
     let last_shift = R::select(shifted, st.time_s, st.last_shift_s);
     let shift_until = R::select(
@@ -174,7 +182,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         st.time_s + car.shift_timing.duration_s,
         st.shift_until_s,
     );
-    let rpm = rpm_in(&gear);
+    let rpm = v * rpm_per_mps;
     let omega = rpm * RPM_TO_RAD_PER_S;
 
     // Controller and motor.
@@ -205,22 +213,22 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
         .controller
         .deliver_of(&car.motor, ocv, resistance, demand, omega, cap);
     let elec = Delivery::select(drive, &delivered, &Delivery::idle(ocv, zero));
-    // The hub's freewheel passes only positive torque.
-    let (current_of, rpm_of) = (elec.motor_current_a.to_of(), rpm.to_of());
-    let mut torque_of = zero_of;
-    for i in 0..R::LANES {
-        let current = R::of(&current_of, i);
-        if current > 0.0 {
-            let hints = R::of_mut(&mut st.hints, i);
-            let hint = (hints.motor_current as usize, hints.motor_speed as usize);
-            let (torque, (a, b)) = car.motor.torque_near_nm(hint, current, R::of(&rpm_of, i));
-            hints.motor_current = a as u32;
-            hints.motor_speed = b as u32;
-            *R::of_mut(&mut torque_of, i) = crate::model::num::max(torque, 0.0);
-        }
-    }
-    let torque = R::from_of(&torque_of);
-    let tractive = torque * R::from_fn(|i| gears.force_per_nm[R::of(&gear, i) as usize]);
+    // The hub's freewheel passes only positive torque; the map is read where the motor pulls.
+    let pulling = elec.motor_current_a.gt(zero);
+    let hints = &mut st.hints;
+    let map = st
+        .cache
+        .motor
+        .lookup_where(pulling, elec.motor_current_a, rpm, |i, current, rpm| {
+            let h = R::of_mut(hints, i);
+            let hint = (h.motor_current as usize, h.motor_speed as usize);
+            let (piece, (a, b)) = car.motor.torque_piece_near(hint, current, rpm);
+            h.motor_current = a as u32;
+            h.motor_speed = b as u32;
+            piece
+        });
+    let torque = R::select(pulling, map.max(zero), zero);
+    let tractive = torque * force_per_nm;
     let cutoff = active
         & (elec
             .battery_voltage_v
@@ -361,6 +369,7 @@ pub fn advance<R: Real, L: LapStrategy + Copy>(
     let timed_out = running & !stalled & time.ge(R::splat(k.sim.time_limit_s));
     // A lane whose lap goes on keeps its status (`Running`): only an ending or a trip is written.
     let ends_lap = cutoff | failed | (ok & !(running & !stalled & !timed_out));
+    st.running = active & !ends_lap;
     if (ends_lap | trip).any() {
         for i in 0..R::LANES {
             if trip.lane(i) {

@@ -20,6 +20,7 @@ use crate::model::Car;
 use crate::model::breaker::{BreakerDecay, BreakerState};
 use crate::model::controller::Electrical;
 use crate::model::driver::PidState;
+use crate::model::lookup::Piece;
 use crate::model::plant::PlantLane;
 use crate::model::profile::Profile;
 use crate::model::shift::{ShiftInput, ShiftPolicy};
@@ -97,6 +98,36 @@ pub trait LapStrategy {
     fn battery_current_cap_from(&self, hint: usize, distance_m: f64) -> (Option<f64>, usize);
     /// The gear the shift strategy proposes.
     fn propose_gear(&self, input: &ShiftInput) -> usize;
+
+    /// Where the shift policy holds gear `gear` around `distance_m`: `propose_gear` returns
+    /// `gear` for every motor speed in the band and distance in the stretch of the
+    /// [`ShiftHold`] (`None`: not known; the kernel then asks `propose_gear` every step).
+    #[inline(always)]
+    fn shift_hold(&self, gear: usize, distance_m: f64) -> Option<ShiftHold> {
+        let _ = (gear, distance_m);
+        None
+    }
+
+    /// [`LapStrategy::target_speed_from`] as a [`Piece`] for a lane's cache: a profile's segment
+    /// (its values are the target's at every distance in its range), and the segment found. By
+    /// default the target at `distance_m` only ([`Piece::once`]: looked up again each step).
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        let (v, i) = self.target_speed_from(hint, distance_m);
+        (Piece::once([v]), i)
+    }
+    /// [`LapStrategy::battery_current_cap_from`] as a [`Piece`], with `default_a` where there is
+    /// no cap (as [`LapStrategy::target_speed_piece`]).
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        let (v, i) = self.battery_current_cap_from(hint, distance_m);
+        (Piece::once([v.unwrap_or(default_a)]), i)
+    }
 }
 
 impl<T: LapStrategy + ?Sized> LapStrategy for &T {
@@ -119,6 +150,23 @@ impl<T: LapStrategy + ?Sized> LapStrategy for &T {
     #[inline(always)]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         (**self).propose_gear(input)
+    }
+    #[inline(always)]
+    fn shift_hold(&self, gear: usize, distance_m: f64) -> Option<ShiftHold> {
+        (**self).shift_hold(gear, distance_m)
+    }
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        (**self).target_speed_piece(hint, distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        (**self).battery_current_cap_piece(hint, distance_m, default_a)
     }
 }
 
@@ -151,6 +199,46 @@ impl<S: ShiftPolicy> LapStrategy for Strategy<S> {
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         self.shift.propose(input)
     }
+    #[inline(always)]
+    fn target_speed_piece(&self, hint: usize, distance_m: f64) -> (Piece<1>, usize) {
+        self.target_speed_mps.piece_from(hint, distance_m)
+    }
+    #[inline(always)]
+    fn battery_current_cap_piece(
+        &self,
+        hint: usize,
+        distance_m: f64,
+        default_a: f64,
+    ) -> (Piece<1>, usize) {
+        match &self.battery_current_cap_a {
+            None => (Piece::everywhere([default_a]), hint),
+            Some(c) => c.piece_from(hint, distance_m),
+        }
+    }
+}
+
+/// Where a shift policy holds its gear ([`LapStrategy::shift_hold`]): at a motor speed from
+/// `low_rpm` to `high_rpm` (both included) and a distance from `from_m` up to `to_m`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShiftHold {
+    /// Lowest motor speed held, rpm.
+    pub low_rpm: f64,
+    /// Highest motor speed held, rpm.
+    pub high_rpm: f64,
+    /// Start of the stretch, m.
+    pub from_m: f64,
+    /// End of the stretch (not included), m.
+    pub to_m: f64,
+}
+
+impl ShiftHold {
+    /// No motor speed and no distance: the policy is asked.
+    pub const NONE: ShiftHold = ShiftHold {
+        low_rpm: f64::INFINITY,
+        high_rpm: f64::NEG_INFINITY,
+        from_m: f64::NAN,
+        to_m: f64::NAN,
+    };
 }
 
 /// The per-lane constants derived once from a lane's [`VehicleParams`], so that the step only
