@@ -21,7 +21,7 @@
 
 use rayon::prelude::*;
 
-use super::solve::{Control, DpSolution, Problem, Step, Tally};
+use super::solve::{Control, DpSolution, DriveRow, DriveStamp, GridSteps, Problem, Step, Tally};
 use super::{DpError, DpSettings};
 use crate::model::battery::PackState;
 use crate::model::track::{Track, TrackPoint};
@@ -305,7 +305,9 @@ impl Rules<'_, '_> {
         std::iter::once(0).chain(1 + g * self.levels..1 + (g + 1) * self.levels)
     }
 
-    /// Values at node `k` for every gear and τ at speed point `j` into `out`.
+    /// Values at node `k` for every gear and τ at speed point `j` into `out`, the drives of
+    /// stamp `stamp` in `drive`.
+    #[allow(clippy::too_many_arguments)]
     fn node_values(
         &self,
         k: usize,
@@ -314,6 +316,7 @@ impl Rules<'_, '_> {
         rows: &[f32],
         out: &mut [f32],
         scratch: &mut Scratch,
+        (stamp, drive): (u32, &mut DriveRow),
     ) {
         let p = self.p;
         let v = p.grid.speed_mps(j);
@@ -327,18 +330,15 @@ impl Rules<'_, '_> {
                 .map_or(f64::INFINITY, |m| m.cost)
         }));
         out.fill(f32::INFINITY);
-        let coast = p.step(k, pack, v, p.controls[0]);
+        let mut steps = GridSteps::new(p, k, pack, v, stamp, drive);
+        let coast = steps.step(p, 0);
         let grid = &p.grid;
         for g in 0..self.gears {
             let best = &mut scratch.best[..per_g];
             best.fill(f64::INFINITY);
             let mut before: Option<Step> = None;
             for c in self.in_gear(g) {
-                let st = if c == 0 {
-                    coast
-                } else {
-                    p.step(k, pack, v, p.controls[c])
-                };
+                let st = if c == 0 { coast } else { steps.step(p, c) };
                 let Some(st) = st else { continue };
                 // A level whose step equals the level below's is limited by the controller, and
                 // so is every level above it: they all give this step (`Controller::deliver`).
@@ -397,19 +397,22 @@ impl Rules<'_, '_> {
         let n = p.nodes.len() - 1;
         let mut all = vec![0.0f32; (n + 1) * self.stride];
         let per_j = self.gears * (self.tau.last + 1);
+        let mut drives = vec![DriveRow::new(p.controls.len()); p.grid.len];
+        let mut stamps = DriveStamp::default();
         for k in (0..n).rev() {
             let (head, tail) = all.split_at_mut((k + 1) * self.stride);
             let row = &mut head[k * self.stride..];
             let pack = p.car.battery.pack_at(soc[k]);
             let per_g = self.tau.last + 1;
-            row.par_chunks_mut(per_j).enumerate().for_each_init(
+            let stamp = stamps.of(soc[k], p.stage_cap_a[k]);
+            row.par_chunks_mut(per_j).zip(drives.par_iter_mut()).enumerate().for_each_init(
                 || Scratch {
                     shifts: Vec::with_capacity(self.gears),
                     best: vec![0.0; per_g],
                     profile: vec![0.0; per_g],
                 },
-                |scratch, (j, out)| {
-                    self.node_values(k, &pack, j, tail, out, scratch);
+                |scratch, (j, (out, drive))| {
+                    self.node_values(k, &pack, j, tail, out, scratch, (stamp, drive));
                 },
             );
         }

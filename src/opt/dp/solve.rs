@@ -31,7 +31,7 @@ use crate::model::breaker::BreakerState;
 use crate::model::motor::RPM_TO_RAD_PER_S;
 use crate::model::num::max;
 use crate::model::track::{Track, TrackPoint};
-use crate::model::vehicle;
+use crate::model::vehicle::{self, RoadLoad};
 use crate::sim::step::Lane;
 
 /// One stage of the solution, as driven.
@@ -100,6 +100,124 @@ pub(crate) struct Step {
     pub(crate) i_b: f64,
     /// Terminal voltage, V.
     pub(crate) v_b: f64,
+}
+
+/// The controller's and the motor's side of a control ([`Problem::drive`]): what a transition
+/// takes from the pack and the motor, independent of the road.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Drive {
+    /// Wheel force, N.
+    pub(crate) tractive_n: f64,
+    /// Battery current, A.
+    pub(crate) i_b: f64,
+    /// Terminal voltage, V.
+    pub(crate) v_b: f64,
+}
+
+/// The drives of one speed-grid point, one per control, each computed when first asked at a
+/// pack state and cap and kept while they hold: a backward pass's stages that share the SOC and
+/// the cap (every stage of the first pass, whose SOC is the start's; coasting stages later)
+/// compute each only once. The same function of the same inputs: the values are unchanged.
+#[derive(Debug, Clone)]
+pub(super) struct DriveRow {
+    /// The stamp each entry was computed at (0: never).
+    stamp: Vec<u32>,
+    drive: Vec<Option<Drive>>,
+}
+
+impl DriveRow {
+    pub(super) fn new(controls: usize) -> Self {
+        Self {
+            stamp: vec![0; controls],
+            drive: vec![None; controls],
+        }
+    }
+}
+
+/// Stamps of the pack state and cap a backward pass's stages are solved at: a new stamp when
+/// either changes, so that the [`DriveRow`]s are recomputed.
+#[derive(Debug, Default)]
+pub(super) struct DriveStamp {
+    stamp: u32,
+    at: Option<(f64, f64)>,
+}
+
+impl DriveStamp {
+    /// The stamp of a stage at `soc` under the cap `cap_a`.
+    pub(super) fn of(&mut self, soc: f64, cap_a: f64) -> u32 {
+        // Bitwise equality: the same inputs give the same drives.
+        let key = (soc, cap_a);
+        if self.at.is_none_or(|(s, c)| s.to_bits() != soc.to_bits() || c.to_bits() != cap_a.to_bits()) {
+            self.stamp += 1;
+            self.at = Some(key);
+        }
+        self.stamp
+    }
+}
+
+/// The transitions from grid speed `v` over stage `k` at one pack state and cap: the road load
+/// at `v` computed once, the drives taken from (or put into) the speed point's [`DriveRow`].
+/// Each step equals [`Problem::step`]'s bit for bit.
+pub(super) struct GridSteps<'r> {
+    k: usize,
+    h: f64,
+    v: f64,
+    /// Above the envelope: only coasting, with the automatic brake.
+    above: bool,
+    load: RoadLoad,
+    pack: PackState,
+    cap_a: f64,
+    stamp: u32,
+    row: &'r mut DriveRow,
+}
+
+impl<'r> GridSteps<'r> {
+    /// The steps of stage `k` of `p` from `v` with the pack at `pack`, the stage's cap, and the
+    /// drives of stamp `stamp` in `row`.
+    #[inline]
+    pub(super) fn new(
+        p: &Problem,
+        k: usize,
+        pack: &PackState,
+        v: f64,
+        stamp: u32,
+        row: &'r mut DriveRow,
+    ) -> Self {
+        let road = &p.roads[k];
+        Self {
+            k,
+            h: p.nodes[k + 1] - p.nodes[k],
+            v,
+            above: v > road.speed_limit_mps,
+            load: p.load(road, v),
+            pack: *pack,
+            cap_a: p.stage_cap_a[k],
+            stamp,
+            row,
+        }
+    }
+
+    /// The step of control `c` (an index into `p.controls`).
+    #[inline]
+    pub(super) fn step(&mut self, p: &Problem, c: usize) -> Option<Step> {
+        let control = p.controls[c];
+        if self.above {
+            return if control.gear.is_none() {
+                p.brake(self.k, self.v, &self.pack)
+            } else {
+                None
+            };
+        }
+        let d = if self.row.stamp[c] == self.stamp {
+            self.row.drive[c]
+        } else {
+            let d = p.drive(&self.pack, self.v, control, self.cap_a);
+            self.row.stamp[c] = self.stamp;
+            self.row.drive[c] = d;
+            d
+        };
+        p.motion(self.h, self.v, d?, &self.load)
+    }
 }
 
 /// The running sums of a forward pass.
@@ -312,7 +430,7 @@ impl<'a> Problem<'a> {
     }
 
     /// The transition from `v0` at or below the envelope over `h` metres of road `road`, the
-    /// forces held (the kernel's sequence).
+    /// forces held (the kernel's sequence: [`Self::drive`], the road load, [`Self::motion`]).
     #[inline]
     pub(super) fn step_on(
         &self,
@@ -323,8 +441,24 @@ impl<'a> Problem<'a> {
         c: Control,
         cap_a: f64,
     ) -> Option<Step> {
+        let d = self.drive(pack, v0, c, cap_a)?;
+        self.motion(h, v0, d, &self.load(road, v0))
+    }
+
+    /// The road load at `v0` on road `road`.
+    #[inline]
+    pub(super) fn load(&self, road: &TrackPoint, v0: f64) -> RoadLoad {
+        self.lane.road.at(v0, road.sin_grade, road.cos_grade)
+    }
+
+    /// The controller's and the motor's side of control `c` at `v0` with pack state `pack` under
+    /// the cap `cap_a` (the cap after the low-voltage cutback, the delivered current, the motor
+    /// map, the freewheel and the gear's factor): `None` below the cut-off voltage. It does not
+    /// depend on the road.
+    #[inline]
+    pub(super) fn drive(&self, pack: &PackState, v0: f64, c: Control, cap_a: f64) -> Option<Drive> {
         let car = self.car;
-        let (tractive, i_b, v_b) = match c.gear {
+        let (tractive_n, i_b, v_b) = match c.gear {
             None => (0.0, 0.0, pack.ocv_v),
             Some(g) => {
                 let rpm = v0 * car.gears.rpm_per_mps[g];
@@ -348,11 +482,19 @@ impl<'a> Problem<'a> {
                 )
             }
         };
-        if v_b < car.battery.cutoff_voltage_v {
-            return None;
-        }
-        let load = self.lane.road.at(v0, road.sin_grade, road.cos_grade);
-        let a = vehicle::acceleration_mps2(self.lane.inv_m_eff_kg, v0, tractive, 0.0, &load);
+        // (`!(<)`, not `>=`: a NaN voltage passes, as the step kernel's sequence lets it.)
+        (!(v_b < car.battery.cutoff_voltage_v)).then_some(Drive {
+            tractive_n,
+            i_b,
+            v_b,
+        })
+    }
+
+    /// The motion over `h` metres from `v0` under the drive `d` and the road load `load`, the
+    /// forces held: `None` if the car stops.
+    #[inline]
+    pub(super) fn motion(&self, h: f64, v0: f64, d: Drive, load: &RoadLoad) -> Option<Step> {
+        let a = vehicle::acceleration_mps2(self.lane.inv_m_eff_kg, v0, d.tractive_n, 0.0, load);
         let v1_sq = v0 * v0 + 2.0 * a * h;
         if v1_sq <= 0.0 {
             return None;
@@ -361,8 +503,8 @@ impl<'a> Problem<'a> {
         Some(Step {
             v1,
             dt: 2.0 * h / (v0 + v1),
-            i_b,
-            v_b,
+            i_b: d.i_b,
+            v_b: d.v_b,
         })
     }
 
@@ -431,27 +573,24 @@ impl<'a> Problem<'a> {
         (v > 0.0).then_some((x, v, t))
     }
 
-    /// The best control from `v0` at stage `k` against the cost-to-go `next` (at node k + 1):
-    /// its cost, the control and the step.
+    /// The best control against the cost-to-go `next` (at the stage's end node), `step` giving
+    /// each control's step (by its index in `controls`): its cost, the control and the step.
     #[inline]
     fn best(
         &self,
-        k: usize,
-        pack: &PackState,
-        v0: f64,
         next: &[f64],
-        cap_a: f64,
+        mut step: impl FnMut(usize) -> Option<Step>,
     ) -> Option<(f64, Control, Step)> {
         let mut best: Option<(f64, Control, Step)> = None;
         // A level whose step equals the level below's in the same gear is limited by the
         // controller, and so is every level above it (`Controller::deliver`): skip the gear's rest.
         let mut before: Option<(Option<usize>, Step)> = None;
         let mut saturated: Option<usize> = None;
-        for &c in &self.controls {
+        for (i, &c) in self.controls.iter().enumerate() {
             if c.gear.is_some() && c.gear == saturated {
                 continue;
             }
-            if let Some(s) = self.step_at(k, pack, v0, c, cap_a) {
+            if let Some(s) = step(i) {
                 if c.gear.is_some() && before == Some((c.gear, s)) {
                     saturated = c.gear;
                     continue;
@@ -471,17 +610,25 @@ impl<'a> Problem<'a> {
         let n = self.nodes.len() - 1;
         let len = self.grid.len;
         let mut j_all = vec![0.0; (n + 1) * len];
+        let mut drives = vec![DriveRow::new(self.controls.len()); len];
+        let mut stamps = DriveStamp::default();
         for k in (0..n).rev() {
             let (head, tail) = j_all.split_at_mut((k + 1) * len);
             let next = &tail[..len];
             let row = &mut head[k * len..];
             let pack = self.car.battery.pack_at(soc[k]);
-            row[..len].par_iter_mut().enumerate().for_each(|(j, out)| {
-                let v = self.grid.speed_mps(j);
-                *out = self
-                    .best(k, &pack, v, next, self.stage_cap_a[k])
-                    .map_or(f64::INFINITY, |b| b.0);
-            });
+            let stamp = stamps.of(soc[k], self.stage_cap_a[k]);
+            row[..len]
+                .par_iter_mut()
+                .zip(drives.par_iter_mut())
+                .enumerate()
+                .for_each(|(j, (out, drive))| {
+                    let v = self.grid.speed_mps(j);
+                    let mut steps = GridSteps::new(self, k, &pack, v, stamp, drive);
+                    *out = self
+                        .best(next, |c| steps.step(self, c))
+                        .map_or(f64::INFINITY, |b| b.0);
+                });
         }
         j_all
     }
@@ -503,7 +650,7 @@ impl<'a> Problem<'a> {
             let next = &j_all[(k + 1) * len..(k + 2) * len];
             let cap = self.limiter_cap_a(k, &br, v);
             let (cost, c, st) = self
-                .best(k, &pack, v, next, cap)
+                .best(next, |i| self.step_at(k, &pack, v, self.controls[i], cap))
                 .ok_or(DpError::Infeasible)?;
             if !cost.is_finite() {
                 return Err(DpError::Infeasible);
