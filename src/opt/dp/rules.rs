@@ -152,6 +152,7 @@ struct Macro {
 /// Per-thread work space of the backward pass.
 struct Scratch {
     shifts: Vec<f64>,
+    steps: Vec<Step>,
     best: Vec<f64>,
     profile: Vec<f64>,
 }
@@ -306,7 +307,8 @@ impl Rules<'_, '_> {
     }
 
     /// Values at node `k` for every gear and τ at speed point `j` into `out`, the drives of
-    /// stamp `stamp` in `drive`.
+    /// stamp `stamp` in `drive`; `mins` holds the next node's least value over τ by speed point
+    /// and gear.
     #[allow(clippy::too_many_arguments)]
     fn node_values(
         &self,
@@ -317,6 +319,7 @@ impl Rules<'_, '_> {
         out: &mut [f32],
         scratch: &mut Scratch,
         (stamp, drive): (u32, &mut DriveRow),
+        mins: &[f32],
     ) {
         let p = self.p;
         let v = p.grid.speed_mps(j);
@@ -336,6 +339,17 @@ impl Rules<'_, '_> {
         for g in 0..self.gears {
             let best = &mut scratch.best[..per_g];
             best.fill(f64::INFINITY);
+            // A shift (from the last point, free to shift), first: the values are minima, and
+            // the order in which their candidates come does not change them.
+            let free = self.tau.last;
+            for to in self.targets(g).filter(|&to| to != g) {
+                if scratch.shifts[to] < best[free] {
+                    best[free] = scratch.shifts[to];
+                }
+            }
+            // The steps in g: coasting, then the levels up to the first the controller limits.
+            let gear_steps = &mut scratch.steps;
+            gear_steps.clear();
             let mut before: Option<Step> = None;
             for c in self.in_gear(g) {
                 let st = if c == 0 { coast } else { steps.step(p, c) };
@@ -346,17 +360,27 @@ impl Rules<'_, '_> {
                     break;
                 }
                 before = (c > 0).then_some(st);
-                let stage = p.cost(&st);
+                gear_steps.push(st);
+            }
+            // Their values, the highest level first (the one that wins most often), so that
+            // `worst` is low early: a step whose stage cost plus the least value of the next
+            // node's two speed points (any τ) is above the worst of `best` improves no τ point
+            // and is skipped. An interpolation of finite values lies at or above the lesser
+            // within a few rounding errors of the values (times of at most a race), which the
+            // margin of 1e-9 (relative) covers many times over; infinite ones give infinity.
+            let mut worst = best.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            for st in gear_steps.iter().rev() {
+                let stage = p.cost(st);
                 // The next node's values at v₁ for every τ, then interpolated in τ.
                 let x = (st.v1 / grid.step_mps).max(0.0);
                 let j1 = (x as usize).min(grid.len - 2);
+                let floor = f64::from(mins[j1 * self.gears + g].min(mins[(j1 + 1) * self.gears + g]));
+                if stage + floor > worst + 1e-9 * (1.0 + worst.abs() + stage.abs()) {
+                    continue;
+                }
                 let tv = (x - j1 as f64).min(1.0);
                 let lo = &next[self.idx(j1, g, 0)..][..per_g];
                 let hi = &next[self.idx(j1 + 1, g, 0)..][..per_g];
-                let prof = &mut scratch.profile[..per_g];
-                for m in 0..per_g {
-                    prof[m] = lerp(lo[m] as f64, hi[m] as f64, tv);
-                }
                 // `τ_m + Δt` lies `Δt / step` points above `τ_m`: on the uniform grid the same
                 // whole and fractional part for every m (one floor per control, not per τ);
                 // from the interval on the car is free (the last point), as `TauGrid::locate`.
@@ -365,6 +389,11 @@ impl Rules<'_, '_> {
                 let q = st.dt / self.tau.step_s;
                 let up = q as usize;
                 let w = q - up as f64;
+                // Only the points `up..=last` are read below.
+                let prof = &mut scratch.profile[..per_g];
+                for m in up.min(last)..per_g {
+                    prof[m] = lerp(lo[m] as f64, hi[m] as f64, tv);
+                }
                 for (m, b) in best.iter_mut().enumerate() {
                     let val = if m == last || m + up >= last {
                         prof[last]
@@ -378,12 +407,7 @@ impl Rules<'_, '_> {
                         *b = cost;
                     }
                 }
-            }
-            let free = self.tau.last;
-            for to in self.targets(g).filter(|&to| to != g) {
-                if scratch.shifts[to] < best[free] {
-                    best[free] = scratch.shifts[to];
-                }
+                worst = best.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             }
             for m in 0..per_g {
                 out[g * per_g + m] = best[m] as f32;
@@ -399,20 +423,26 @@ impl Rules<'_, '_> {
         let per_j = self.gears * (self.tau.last + 1);
         let mut drives = vec![DriveRow::new(p.controls.len()); p.grid.len];
         let mut stamps = DriveStamp::default();
+        let mut mins = vec![0.0f32; p.grid.len * self.gears];
         for k in (0..n).rev() {
             let (head, tail) = all.split_at_mut((k + 1) * self.stride);
             let row = &mut head[k * self.stride..];
             let pack = p.car.battery.pack_at(soc[k]);
             let per_g = self.tau.last + 1;
             let stamp = stamps.of(soc[k], p.stage_cap_a[k]);
+            // The next node's least value over τ at each speed point and gear.
+            for (m, vals) in mins.iter_mut().zip(tail[..self.stride].chunks_exact(per_g)) {
+                *m = vals.iter().copied().fold(f32::INFINITY, f32::min);
+            }
             row.par_chunks_mut(per_j).zip(drives.par_iter_mut()).enumerate().for_each_init(
                 || Scratch {
                     shifts: Vec::with_capacity(self.gears),
+                    steps: Vec::with_capacity(1 + self.levels),
                     best: vec![0.0; per_g],
                     profile: vec![0.0; per_g],
                 },
                 |scratch, (j, (out, drive))| {
-                    self.node_values(k, &pack, j, tail, out, scratch, (stamp, drive));
+                    self.node_values(k, &pack, j, tail, out, scratch, (stamp, drive), &mins);
                 },
             );
         }
