@@ -427,3 +427,55 @@ fn a_higher_charge_price_never_draws_more_charge() {
         last = a.charge_c;
     }
 }
+
+#[test]
+fn the_race_dp_exits_1_when_no_race_counts() {
+    // A reserve of 90 %: three attacks never keep it, so no trial's race counts. A coarse grid
+    // (20 m × 0.5 m/s, 4 levels, one SOC pass) keeps it cheap.
+    let dir = tempfile::tempdir().unwrap();
+    let text = common::shipped_text_absolute("kv40-race.toml")
+        .replace("soc_reserve = 0.05", "soc_reserve = 0.9");
+    assert!(text.contains("soc_reserve = 0.9"));
+    let p = common::write(dir.path(), "reserve.toml", &text);
+    let coarse = [
+        "--grid-m",
+        "20",
+        "--speed-step-mps",
+        "0.5",
+        "--levels",
+        "4",
+        "--iterations",
+        "1",
+    ];
+    let out = dir.path().join("search");
+    let mut args = vec![
+        "dp",
+        p.to_str().unwrap(),
+        "--race",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(coarse);
+    let (code, stdout, err) = common::evlap(&args);
+    assert_eq!(code, 1, "{stdout}\n{err}");
+    assert!(err.contains("no race that counts"), "{err}");
+    let json = std::fs::read_to_string(out.join("race_dp.json")).unwrap();
+    assert!(json.contains("\"raced_feasible\": false"), "{json}");
+
+    // One price set whose race does not count: exit 1 too, after writing its results.
+    let out = dir.path().join("one");
+    let mut args = vec![
+        "dp",
+        p.to_str().unwrap(),
+        "--race",
+        "--charge-price",
+        "400",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(coarse);
+    let (code, stdout, err) = common::evlap(&args);
+    assert_eq!(code, 1, "{stdout}\n{err}");
+    assert!(err.contains("does not count"), "{err}");
+    assert!(out.join("race_dp_strategy.toml").exists());
+}

@@ -37,7 +37,8 @@ use evlap::sim::race::run_race;
 /// (one strategy file for `evlap race --strategy`: the first attack's caps, later attacks a cap
 /// scale), race_dp_attack1..N.toml (each attack's own) and race_dp.json. --race defaults to the
 /// seed grid (5 m × 0.2 m/s, 10 levels, 2 SOC passes) and to the largest cap `evlap optimise`
-/// searches.
+/// searches. Exit 1 (after writing the results) if no trial's race counts, or with
+/// --charge-price if its race does not.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario file (TOML), e.g. scenarios/kv40-race.toml.
@@ -384,6 +385,16 @@ struct RaceSummary {
     trials: Vec<evlap::opt::dp::race::TrialSummary>,
 }
 
+/// What `evlap dp --race` writes when no trial's race counts.
+#[derive(serde::Serialize)]
+struct NoRaceSummary {
+    #[serde(flatten)]
+    setup: Setup,
+    raced_feasible: bool,
+    solve_s: f64,
+    trials: Vec<evlap::opt::dp::race::TrialSummary>,
+}
+
 /// `evlap dp --race`: the race DP with its price search.
 fn run_race_dp(
     a: &Args,
@@ -482,9 +493,29 @@ fn run_race_dp(
     }
     println!("    (✗: the race does not count)");
     let Some(best) = &result.best else {
-        println!("  no trial's race counts");
         println!("  solve time      {solve_s:.2} s");
-        return Ok(());
+        if let Some(out) = &a.out {
+            create_dir(out)?;
+            write_json(
+                &out.join("race_dp.json"),
+                &NoRaceSummary {
+                    setup: Setup::of(sc, &s, rules.is_some()),
+                    raced_feasible: false,
+                    solve_s,
+                    trials: result.trials.clone(),
+                },
+            )?;
+            println!("wrote {}", out.display());
+        }
+        // As `evlap race` and `evlap optimise` fail a plan that does not count (exit 1).
+        return Err(anyhow::anyhow!(
+            "the race DP found no race that counts ({} trials{})",
+            result.trials.len(),
+            a.out.as_ref().map_or(String::new(), |o| format!(
+                ", in {}",
+                o.join("race_dp.json").display()
+            ))
+        ));
     };
     let o = &best.exact_outcome;
     let times = |v: Vec<f64>| {
@@ -573,5 +604,15 @@ fn run_race_dp(
         )?;
         println!("wrote {}", out.display());
     }
-    Ok(())
+    // One price set (--charge-price) whose race does not count: a failed run (exit 1), its
+    // results on disk to show why, as `evlap race` does.
+    match o.violation {
+        Some(v) => Err(anyhow::anyhow!(
+            "the race DP's race does not count: {v}{}",
+            a.out
+                .as_ref()
+                .map_or(String::new(), |o| format!(" (results in {})", o.display()))
+        )),
+        None => Ok(()),
+    }
 }

@@ -10,7 +10,7 @@
 //! a shift is one macro transition that covers its whole pause.
 //!
 //! **Controls** in gear g: coasting or a demand level in g (the free DP's transition,
-//! [`Problem::step`]), `τ` advancing by the stage's time; and, when free to shift, a shift to
+//! [`Problem::step_at`]), `τ` advancing by the stage's time; and, when free to shift, a shift to
 //! any gear within `max_step_gears`: the car coasts `pause_s` in the simulator's steps (the
 //! automatic brake acting above the envelope), reaching some point inside a later stage; from
 //! there to that stage's end it coasts or drives at full demand in the new gear, the forces
@@ -374,7 +374,8 @@ impl Rules<'_, '_> {
                 // The next node's values at v₁ for every τ, then interpolated in τ.
                 let x = (st.v1 / grid.step_mps).max(0.0);
                 let j1 = (x as usize).min(grid.len - 2);
-                let floor = f64::from(mins[j1 * self.gears + g].min(mins[(j1 + 1) * self.gears + g]));
+                let floor =
+                    f64::from(mins[j1 * self.gears + g].min(mins[(j1 + 1) * self.gears + g]));
                 if stage + floor > worst + 1e-9 * (1.0 + worst.abs() + stage.abs()) {
                     continue;
                 }
@@ -434,17 +435,20 @@ impl Rules<'_, '_> {
             for (m, vals) in mins.iter_mut().zip(tail[..self.stride].chunks_exact(per_g)) {
                 *m = vals.iter().copied().fold(f32::INFINITY, f32::min);
             }
-            row.par_chunks_mut(per_j).zip(drives.par_iter_mut()).enumerate().for_each_init(
-                || Scratch {
-                    shifts: Vec::with_capacity(self.gears),
-                    steps: Vec::with_capacity(1 + self.levels),
-                    best: vec![0.0; per_g],
-                    profile: vec![0.0; per_g],
-                },
-                |scratch, (j, (out, drive))| {
-                    self.node_values(k, &pack, j, tail, out, scratch, (stamp, drive), &mins);
-                },
-            );
+            row.par_chunks_mut(per_j)
+                .zip(drives.par_iter_mut())
+                .enumerate()
+                .for_each_init(
+                    || Scratch {
+                        shifts: Vec::with_capacity(self.gears),
+                        steps: Vec::with_capacity(1 + self.levels),
+                        best: vec![0.0; per_g],
+                        profile: vec![0.0; per_g],
+                    },
+                    |scratch, (j, (out, drive))| {
+                        self.node_values(k, &pack, j, tail, out, scratch, (stamp, drive), &mins);
+                    },
+                );
         }
         all
     }

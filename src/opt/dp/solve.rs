@@ -147,7 +147,10 @@ impl DriveStamp {
     pub(super) fn of(&mut self, soc: f64, cap_a: f64) -> u32 {
         // Bitwise equality: the same inputs give the same drives.
         let key = (soc, cap_a);
-        if self.at.is_none_or(|(s, c)| s.to_bits() != soc.to_bits() || c.to_bits() != cap_a.to_bits()) {
+        if self
+            .at
+            .is_none_or(|(s, c)| s.to_bits() != soc.to_bits() || c.to_bits() != cap_a.to_bits())
+        {
             self.stamp += 1;
             self.at = Some(key);
         }
@@ -157,7 +160,7 @@ impl DriveStamp {
 
 /// The transitions from grid speed `v` over stage `k` at one pack state and cap: the road load
 /// at `v` computed once, the drives taken from (or put into) the speed point's [`DriveRow`].
-/// Each step equals [`Problem::step`]'s bit for bit.
+/// Each step equals [`Problem::step_at`]'s under the stage's cap bit for bit.
 pub(super) struct GridSteps<'r> {
     k: usize,
     h: f64,
@@ -370,12 +373,6 @@ impl<'a> Problem<'a> {
             braked: v > self.roads[k].speed_limit_mps,
             cap_a,
         }
-    }
-
-    /// The transition from `v0` over stage `k` with pack state `pack`, under the stage's cap.
-    #[inline]
-    pub(crate) fn step(&self, k: usize, pack: &PackState, v0: f64, c: Control) -> Option<Step> {
-        self.step_at(k, pack, v0, c, self.stage_cap_a[k])
     }
 
     /// The transition from `v0` over stage `k` with pack state `pack` under the cap `cap_a`.
