@@ -134,6 +134,9 @@ struct Pause {
     /// The node at or after `x` (after the shift's node).
     node: usize,
     road: TrackPoint,
+    /// Coasting from `x` to `node` (with the automatic brake above the envelope), if the pause
+    /// ends before the node and the car does not stop.
+    coast: Option<Step>,
 }
 
 /// A shift's macro transition.
@@ -205,19 +208,40 @@ impl Rules<'_, '_> {
         k
     }
 
-    /// The pause of a shift begun at node `k` from speed `v`: coasting `pause_s` in the
-    /// simulator's steps. `None` if the car stops.
-    fn pause(&self, k: usize, v: f64) -> Option<Pause> {
+    /// The pause of a shift begun at node `k` from speed `v` with the pack at `pack`: coasting
+    /// `pause_s` in the simulator's steps, and the coasting piece after it to the node (the same
+    /// for every gear shifted into). `None` if the car stops in the pause.
+    fn pause(&self, k: usize, v: f64, pack: &PackState) -> Option<Pause> {
         let p = self.p;
-        let lap = p.nodes[p.nodes.len() - 1];
+        let n = p.nodes.len() - 1;
+        let lap = p.nodes[n];
         let (x, v, t) = p.coast_for(p.nodes[k], lap, v, self.r.pause_s)?;
         let node = self.node_at_or_after(x).max(k + 1);
+        let road = p.track.at(x);
+        let coast = if x >= p.nodes[n] - 1e-9 || p.nodes[node] - x <= 1e-9 {
+            None
+        } else if v > road.speed_limit_mps {
+            p.coast(x, p.nodes[node], v, f64::INFINITY)
+                .map(|(v1, dt)| Step {
+                    v1,
+                    dt,
+                    i_b: 0.0,
+                    v_b: pack.ocv_v,
+                })
+        } else {
+            let c = Control {
+                gear: None,
+                demand_a: 0.0,
+            };
+            p.step_on(&road, p.nodes[node] - x, pack, v, c, f64::INFINITY)
+        };
         Some(Pause {
             x,
             v,
             t,
             node,
-            road: p.track.at(x),
+            road,
+            coast,
         })
     }
 
@@ -269,30 +293,22 @@ impl Rules<'_, '_> {
                 piece: Some((demand, s)),
             }
         };
+        let coast = ps.coast.map(|s| finish(0.0, s));
         if vp > ps.road.speed_limit_mps {
-            let (v1, dt) = p.coast(x, p.nodes[node], vp, f64::INFINITY)?;
-            let s = Step {
-                v1,
-                dt,
-                i_b: 0.0,
-                v_b: pack.ocv_v,
-            };
-            return Some(finish(0.0, s));
+            // Above the envelope: coasting with the automatic brake, no drive.
+            return coast;
         }
-        let coast = Control {
-            gear: None,
-            demand_a: 0.0,
-        };
         let full = Control {
             gear: Some(to),
             demand_a: p.car.controller.motor_current_rating_a,
         };
-        [coast, full]
+        let drive = p
+            .step_on(&ps.road, rest, pack, vp, full, cap_a)
+            .map(|s| finish(full.demand_a, s));
+        // Coasting first: it wins a tie.
+        [coast, drive]
             .into_iter()
-            .filter_map(|c| {
-                p.step_on(&ps.road, rest, pack, vp, c, cap_a)
-                    .map(|s| finish(c.demand_a, s))
-            })
+            .flatten()
             .min_by(|a, b| a.cost.total_cmp(&b.cost))
     }
 
@@ -326,7 +342,7 @@ impl Rules<'_, '_> {
         let next = &rows[..self.stride];
         let per_g = self.tau.last + 1;
         scratch.shifts.clear();
-        let ps = self.pause(k, v);
+        let ps = self.pause(k, v, pack);
         scratch.shifts.extend((0..self.gears).map(|to| {
             ps.as_ref()
                 .and_then(|ps| self.shift(ps, pack, to, rows, k + 1, p.stage_cap_a[k]))
@@ -352,8 +368,12 @@ impl Rules<'_, '_> {
             gear_steps.clear();
             let mut before: Option<Step> = None;
             for c in self.in_gear(g) {
-                let st = if c == 0 { coast } else { steps.step(p, c) };
-                let Some(st) = st else { continue };
+                let st = if c == 0 {
+                    coast.map(|s| (s, false))
+                } else {
+                    steps.step_limited(p, c)
+                };
+                let Some((st, limited)) = st else { continue };
                 // A level whose step equals the level below's is limited by the controller, and
                 // so is every level above it: they all give this step (`Controller::deliver`).
                 if c > 1 + g * self.levels && before == Some(st) {
@@ -361,6 +381,10 @@ impl Rules<'_, '_> {
                 }
                 before = (c > 0).then_some(st);
                 gear_steps.push(st);
+                // The controller says so: the next level would give this step and stop here.
+                if limited {
+                    break;
+                }
             }
             // Their values, the highest level first (the one that wins most often), so that
             // `worst` is low early: a step whose stage cost plus the least value of the next
@@ -490,7 +514,7 @@ impl Rules<'_, '_> {
             }
             let mut shift: Option<(usize, Macro)> = None;
             let ps = (tau >= self.r.min_interval_s)
-                .then(|| self.pause(k, v))
+                .then(|| self.pause(k, v, &pack))
                 .flatten();
             if let Some(ps) = ps {
                 for to in self.targets(g).filter(|&to| to != g) {

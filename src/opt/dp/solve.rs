@@ -112,6 +112,10 @@ pub(crate) struct Drive {
     pub(crate) i_b: f64,
     /// Terminal voltage, V.
     pub(crate) v_b: f64,
+    /// A limit of the controller held the motor current below the demand: every higher demand
+    /// in the same gear gives this same drive (`Controller::deliver`'s limits do not depend on
+    /// the demand).
+    pub(crate) limited: bool,
 }
 
 /// The drives of one speed-grid point, one per control, each computed when first asked at a
@@ -203,10 +207,17 @@ impl<'r> GridSteps<'r> {
     /// The step of control `c` (an index into `p.controls`).
     #[inline]
     pub(super) fn step(&mut self, p: &Problem, c: usize) -> Option<Step> {
+        self.step_limited(p, c).map(|(s, _)| s)
+    }
+
+    /// The step of control `c`, and whether the controller limited its demand (then every higher
+    /// level in its gear gives the same step: [`Drive::limited`]).
+    #[inline]
+    pub(super) fn step_limited(&mut self, p: &Problem, c: usize) -> Option<(Step, bool)> {
         let control = p.controls[c];
         if self.above {
             return if control.gear.is_none() {
-                p.brake(self.k, self.v, &self.pack)
+                p.brake(self.k, self.v, &self.pack).map(|s| (s, false))
             } else {
                 None
             };
@@ -219,7 +230,9 @@ impl<'r> GridSteps<'r> {
             self.row.drive[c] = d;
             d
         };
-        p.motion(self.h, self.v, d?, &self.load)
+        let d = d?;
+        p.motion(self.h, self.v, d, &self.load)
+            .map(|s| (s, d.limited))
     }
 }
 
@@ -455,8 +468,8 @@ impl<'a> Problem<'a> {
     #[inline]
     pub(super) fn drive(&self, pack: &PackState, v0: f64, c: Control, cap_a: f64) -> Option<Drive> {
         let car = self.car;
-        let (tractive_n, i_b, v_b) = match c.gear {
-            None => (0.0, 0.0, pack.ocv_v),
+        let (tractive_n, i_b, v_b, limited) = match c.gear {
+            None => (0.0, 0.0, pack.ocv_v, false),
             Some(g) => {
                 let rpm = v0 * car.gears.rpm_per_mps[g];
                 let cap = car.controller.cap_for_voltage_a(pack, cap_a);
@@ -476,6 +489,7 @@ impl<'a> Problem<'a> {
                     torque * car.gears.force_per_nm[g],
                     elec.battery_current_a,
                     elec.battery_voltage_v,
+                    elec.limited,
                 )
             }
         };
@@ -484,6 +498,7 @@ impl<'a> Problem<'a> {
             tractive_n,
             i_b,
             v_b,
+            limited,
         })
     }
 
@@ -571,26 +586,31 @@ impl<'a> Problem<'a> {
     }
 
     /// The best control against the cost-to-go `next` (at the stage's end node), `step` giving
-    /// each control's step (by its index in `controls`): its cost, the control and the step.
+    /// each control's step (by its index in `controls`) and whether the controller limited it:
+    /// its cost, the control and the step.
     #[inline]
     fn best(
         &self,
         next: &[f64],
-        mut step: impl FnMut(usize) -> Option<Step>,
+        mut step: impl FnMut(usize) -> Option<(Step, bool)>,
     ) -> Option<(f64, Control, Step)> {
         let mut best: Option<(f64, Control, Step)> = None;
         // A level whose step equals the level below's in the same gear is limited by the
         // controller, and so is every level above it (`Controller::deliver`): skip the gear's rest.
+        // So is every level above one the controller reports limited (they give its step).
         let mut before: Option<(Option<usize>, Step)> = None;
         let mut saturated: Option<usize> = None;
         for (i, &c) in self.controls.iter().enumerate() {
             if c.gear.is_some() && c.gear == saturated {
                 continue;
             }
-            if let Some(s) = step(i) {
+            if let Some((s, limited)) = step(i) {
                 if c.gear.is_some() && before == Some((c.gear, s)) {
                     saturated = c.gear;
                     continue;
+                }
+                if limited {
+                    saturated = c.gear;
                 }
                 before = Some((c.gear, s));
                 let cost = self.cost(&s) + self.grid.interpolate(next, s.v1);
@@ -623,7 +643,7 @@ impl<'a> Problem<'a> {
                     let v = self.grid.speed_mps(j);
                     let mut steps = GridSteps::new(self, k, &pack, v, stamp, drive);
                     *out = self
-                        .best(next, |c| steps.step(self, c))
+                        .best(next, |c| steps.step_limited(self, c))
                         .map_or(f64::INFINITY, |b| b.0);
                 });
         }
@@ -647,7 +667,11 @@ impl<'a> Problem<'a> {
             let next = &j_all[(k + 1) * len..(k + 2) * len];
             let cap = self.limiter_cap_a(k, &br, v);
             let (cost, c, st) = self
-                .best(next, |i| self.step_at(k, &pack, v, self.controls[i], cap))
+                .best(next, |i| {
+                    // (No shortcut on the actual speed: each level is stepped.)
+                    self.step_at(k, &pack, v, self.controls[i], cap)
+                        .map(|s| (s, false))
+                })
                 .ok_or(DpError::Infeasible)?;
             if !cost.is_finite() {
                 return Err(DpError::Infeasible);
