@@ -722,7 +722,8 @@ fn plan(sc: &Scenario, targets_kmh: &[f64], caps_a: &[f64], scales: &[(f64, f64)
                 speed_scale,
                 cap_scale,
                 target_mps: None,
-            })
+                cap_a: None,
+                sections: None,
             .collect(),
     }
 }

@@ -253,6 +253,11 @@ pub const STRATEGY: &[Range] = &[
     cl("attacks[].speed_scale", 0.0, 10.0, ""),
     cl("attacks[].cap_scale", 0.0, 10.0, ""),
     cl("attacks[].speed_mps[]", 0.0, 150.0, "m/s"),
+    cl("attacks[].battery_current_a[]", 0.0, 1e4, "A"),
+    cl("attacks[].sections[].start_m", 0.0, 1e6, "m"),
+    cl("attacks[].sections[].end_m", 0.0, 1e6, "m"),
+    op("attacks[].sections[].up_rpm", 0.0, 1e5, "rpm"),
+    op("attacks[].sections[].down_rpm", 0.0, 1e5, "rpm"),
 ];
 
 #[cfg(test)]

@@ -18,9 +18,12 @@
 //! [current_cap]                 # optional: battery-current cap by distance
 //! distance_m = [0.0, 5802.9]
 //! battery_current_a = [5.0, 5.0]
-//! [[attacks]]                   # optional, one per attack: scales (and own speeds)
+//! [[attacks]]                   # optional, one per attack: scales (and own speeds, caps)
 //! speed_scale = 1.0
 //! cap_scale = 1.0
+//! # speed_mps = [...]           # optional: this attack's target speeds at the target knots
+//! # battery_current_a = [...]   # optional: this attack's caps at the current_cap knots
+//! # [[attacks.sections]]        # optional: this attack's own shift sections (as shift.sections)
 //! ```
 //!
 //! Speeds are in m/s so that a file written by the optimiser reads back to the very same
@@ -94,6 +97,10 @@ struct AttackFile {
     cap_scale: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     speed_mps: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    battery_current_a: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    sections: Option<Vec<SectionFile>>,
 }
 
 fn one() -> f64 {
@@ -108,18 +115,7 @@ pub fn strategy_toml(s: &RaceStrategy, note: &str) -> String {
         shift: ShiftFile {
             up_rpm: s.shift.base.up_rpm.clone(),
             down_rpm: s.shift.base.down_rpm.clone(),
-            sections: s
-                .shift
-                .sections
-                .iter()
-                .map(|t| SectionFile {
-                    start_m: t.start_m,
-                    end_m: t.end_m,
-                    up_rpm: t.rule.up_rpm,
-                    down_rpm: t.rule.down_rpm,
-                    max_gear: t.rule.max_gear + 1,
-                })
-                .collect(),
+            sections: section_files(&s.shift.sections),
         },
         target: TargetFile {
             distance_m: s.target.distance_m.clone(),
@@ -136,6 +132,8 @@ pub fn strategy_toml(s: &RaceStrategy, note: &str) -> String {
                 speed_scale: a.speed_scale,
                 cap_scale: a.cap_scale,
                 speed_mps: a.target_mps.clone(),
+                battery_current_a: a.cap_a.clone(),
+                sections: a.sections.as_deref().map(section_files),
             })
             .collect(),
     };
@@ -187,51 +185,7 @@ pub fn load_strategy(
             format!("must be below up_rpm[{g}] ({} rpm)", f.shift.up_rpm[g]),
         ));
     }
-    let mut sections: Vec<ShiftSection> = Vec::new();
-    for (i, s) in f.shift.sections.iter().enumerate() {
-        let at = |k: &str| format!("shift.sections[{i}].{k}");
-        for (k, v) in [
-            ("start_m", s.start_m),
-            ("end_m", s.end_m),
-            ("up_rpm", s.up_rpm),
-            ("down_rpm", s.down_rpm),
-        ] {
-            c.range(&at(k), v)?;
-        }
-        if !(s.end_m > s.start_m && s.start_m >= 0.0) {
-            return Err(err(
-                &at("end_m"),
-                "a section needs 0 ≤ start_m < end_m".into(),
-            ));
-        }
-        if !(s.down_rpm > 0.0 && s.down_rpm < s.up_rpm) {
-            return Err(err(&at("down_rpm"), "needs 0 < down_rpm < up_rpm".into()));
-        }
-        if s.max_gear == 0 || s.max_gear > gears {
-            return Err(err(
-                &at("max_gear"),
-                format!("must be a gear 1..{gears}, got {}", s.max_gear),
-            ));
-        }
-        if sections
-            .iter()
-            .any(|o| s.start_m < o.end_m && o.start_m < s.end_m)
-        {
-            return Err(err(
-                &format!("shift.sections[{i}]"),
-                "overlaps another section".into(),
-            ));
-        }
-        sections.push(ShiftSection {
-            start_m: s.start_m,
-            end_m: s.end_m,
-            rule: SectionRule {
-                up_rpm: s.up_rpm,
-                down_rpm: s.down_rpm,
-                max_gear: s.max_gear - 1,
-            },
-        });
-    }
+    let sections = sections_of(&c, "shift.sections", &f.shift.sections, gears)?;
     let target = knots(
         &c,
         "target",
@@ -282,10 +236,43 @@ pub fn load_strategy(
                     c.range(&format!("attacks[{i}].speed_mps[{j}]"), x)?;
                 }
             }
+            if let Some(v) = &a.battery_current_a {
+                let field = format!("attacks[{i}].battery_current_a");
+                let Some(cap) = &current_cap else {
+                    return Err(err(
+                        &field,
+                        "an attack's own caps need a [current_cap] profile (its knots)".into(),
+                    ));
+                };
+                if v.len() != cap.values.len() {
+                    return Err(err(
+                        &field,
+                        format!(
+                            "needs one value per current_cap knot ({}), got {}",
+                            cap.values.len(),
+                            v.len()
+                        ),
+                    ));
+                }
+                for (j, &x) in v.iter().enumerate() {
+                    c.range(&format!("{field}[{j}]"), x)?;
+                }
+            }
+            let sections = match &a.sections {
+                None => None,
+                Some(list) => Some(sections_of(
+                    &c,
+                    &format!("attacks[{i}].sections"),
+                    list,
+                    gears,
+                )?),
+            };
             plans.push(AttackPlan {
                 speed_scale: a.speed_scale,
                 cap_scale: a.cap_scale,
                 target_mps: a.speed_mps.clone(),
+                cap_a: a.battery_current_a.clone(),
+                sections,
             });
         }
         plans
@@ -359,4 +346,75 @@ fn knots(
         distance_m: d.to_vec(),
         values: v.to_vec(),
     })
+}
+
+/// The shift sections `list` (the table `table`, e.g. `shift.sections`) of a car with `gears`
+/// gears, checked.
+fn sections_of(
+    c: &Checker,
+    table: &str,
+    list: &[SectionFile],
+    gears: usize,
+) -> Result<Vec<ShiftSection>, InputError> {
+    let err = |field: &str, msg: String| InputError::at(c.path, field, msg);
+    let mut sections: Vec<ShiftSection> = Vec::new();
+    for (i, s) in list.iter().enumerate() {
+        let at = |k: &str| format!("{table}[{i}].{k}");
+        for (k, v) in [
+            ("start_m", s.start_m),
+            ("end_m", s.end_m),
+            ("up_rpm", s.up_rpm),
+            ("down_rpm", s.down_rpm),
+        ] {
+            c.range(&at(k), v)?;
+        }
+        if !(s.end_m > s.start_m && s.start_m >= 0.0) {
+            return Err(err(
+                &at("end_m"),
+                "a section needs 0 ≤ start_m < end_m".into(),
+            ));
+        }
+        if !(s.down_rpm > 0.0 && s.down_rpm < s.up_rpm) {
+            return Err(err(&at("down_rpm"), "needs 0 < down_rpm < up_rpm".into()));
+        }
+        if s.max_gear == 0 || s.max_gear > gears {
+            return Err(err(
+                &at("max_gear"),
+                format!("must be a gear 1..{gears}, got {}", s.max_gear),
+            ));
+        }
+        if sections
+            .iter()
+            .any(|o| s.start_m < o.end_m && o.start_m < s.end_m)
+        {
+            return Err(err(
+                &format!("{table}[{i}]"),
+                "overlaps another section".into(),
+            ));
+        }
+        sections.push(ShiftSection {
+            start_m: s.start_m,
+            end_m: s.end_m,
+            rule: SectionRule {
+                up_rpm: s.up_rpm,
+                down_rpm: s.down_rpm,
+                max_gear: s.max_gear - 1,
+            },
+        });
+    }
+    Ok(sections)
+}
+
+/// Sections as the file writes them.
+fn section_files(sections: &[ShiftSection]) -> Vec<SectionFile> {
+    sections
+        .iter()
+        .map(|t| SectionFile {
+            start_m: t.start_m,
+            end_m: t.end_m,
+            up_rpm: t.rule.up_rpm,
+            down_rpm: t.rule.down_rpm,
+            max_gear: t.rule.max_gear + 1,
+        })
+        .collect()
 }

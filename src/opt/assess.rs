@@ -82,16 +82,14 @@ pub fn replicate(
         None => None,
         Some(c) => Some(Knots::new("cap", c.distance_m.clone())?),
     };
-    let sections: Vec<(f64, f64)> = strategy
-        .shift
-        .sections
-        .iter()
-        .map(|t| (t.start_m, t.end_m))
-        .collect();
-    let rules: Vec<SectionRule> = strategy.shift.sections.iter().map(|t| t.rule).collect();
     (0..attacks)
         .map(|a| {
-            let mut b = StrategyBatch::new(gears, target.clone(), cap.clone(), sections.clone());
+            // Each attack's own sections, if it has them.
+            let shift = strategy.attack_shift(a.min(strategy.attacks.len() - 1));
+            let sections: Vec<(f64, f64)> =
+                shift.sections.iter().map(|t| (t.start_m, t.end_m)).collect();
+            let rules: Vec<SectionRule> = shift.sections.iter().map(|t| t.rule).collect();
+            let mut b = StrategyBatch::new(gears, target.clone(), cap.clone(), sections);
             b.push(&LaneValues {
                 target_mps: &strategy.attack_target_mps(a.min(strategy.attacks.len() - 1)),
                 cap_a: &strategy.attack_cap_a(a.min(strategy.attacks.len() - 1)),

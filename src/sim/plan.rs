@@ -2,12 +2,13 @@
 //!
 //! A [`RaceStrategy`] holds a shift strategy, a target-speed profile and an optional
 //! battery-current-cap profile by distance (knots, linear in between), shared by the attacks,
-//! with a per-attack scale on speed and cap (or a per-attack target profile). The searches'
+//! with a per-attack scale on speed and cap (or a per-attack target or cap profile at the
+//! shared knots, and per-attack shift sections). The searches'
 //! decision vector over such strategies is `opt::strategy::StrategySpace`.
 
 use super::step::Strategy;
 use crate::model::profile::Profile;
-use crate::model::shift::ThresholdShift;
+use crate::model::shift::{ShiftSection, ThresholdShift};
 use crate::model::table::TableError;
 
 /// A profile given at knots, linear in between and constant beyond the ends.
@@ -28,6 +29,12 @@ pub struct AttackPlan {
     pub cap_scale: f64,
     /// This attack's own target speeds at the shared knots, m/s (replaces the shared profile).
     pub target_mps: Option<Vec<f64>>,
+    /// This attack's own battery-current caps at the shared cap knots, A (replaces the shared
+    /// cap profile's values; `cap_scale` still multiplies them). Needs a cap profile.
+    pub cap_a: Option<Vec<f64>>,
+    /// This attack's own shift sections (replace the shared strategy's sections; its base
+    /// thresholds stay).
+    pub sections: Option<Vec<ShiftSection>>,
 }
 
 impl Default for AttackPlan {
@@ -36,6 +43,8 @@ impl Default for AttackPlan {
             speed_scale: 1.0,
             cap_scale: 1.0,
             target_mps: None,
+            cap_a: None,
+            sections: None,
         }
     }
 }
@@ -65,7 +74,9 @@ impl RaceStrategy {
     pub fn attack_cap_a(&self, a: usize) -> Vec<f64> {
         let p = &self.attacks[a];
         self.current_cap.as_ref().map_or(Vec::new(), |c| {
-            c.values
+            p.cap_a
+                .as_ref()
+                .unwrap_or(&c.values)
                 .iter()
                 .map(|v| (v * p.cap_scale).max(0.0))
                 .collect()
@@ -76,6 +87,13 @@ impl RaceStrategy {
     /// finite value per knot), or the first reason why not. [`RaceStrategy::attack`] relies on it.
     pub fn check(&self) -> Result<(), TableError> {
         for a in 0..self.attacks.len() {
+            if let (Some(own), None) = (&self.attacks[a].cap_a, &self.current_cap) {
+                return Err(TableError::LengthMismatch {
+                    what: "attack caps without a cap profile",
+                    expected: 0,
+                    got: own.len(),
+                });
+            }
             let mut profiles = vec![(&self.target.distance_m, self.attack_target_mps(a))];
             if let Some(c) = &self.current_cap {
                 profiles.push((&c.distance_m, self.attack_cap_a(a)));
@@ -122,7 +140,19 @@ impl RaceStrategy {
                 .current_cap
                 .as_ref()
                 .map(|c| profile(&c.distance_m, self.attack_cap_a(a))),
-            shift: self.shift.clone(),
+            shift: self.attack_shift(a),
+        }
+    }
+
+    /// The shift strategy of attack `a`: the shared one, with the attack's own sections if it
+    /// has them.
+    pub fn attack_shift(&self, a: usize) -> ThresholdShift {
+        match &self.attacks[a].sections {
+            None => self.shift.clone(),
+            Some(s) => ThresholdShift {
+                base: self.shift.base.clone(),
+                sections: s.clone(),
+            },
         }
     }
 

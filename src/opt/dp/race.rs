@@ -24,8 +24,8 @@
 //! **The outer search** ([`RaceDp::search`]): a scan of charge and heat prices, then a compass
 //! search from the best; every price set tried is raced in the ordinary race simulator (the race
 //! rules: rests, carried SOC and heat, reserve, no trip), each attack with its own exported
-//! strategy, and the fastest race that counts is kept. [`race_strategy`] projects the attacks
-//! into one strategy file (which shares one cap profile between attacks).
+//! strategy, and the fastest race that counts is kept. [`race_strategy`] writes the attacks
+//! into one strategy file (each attack its own target, cap profile and gear sections).
 
 use super::export::{ExportSettings, to_strategy};
 use super::rules::{ShiftRules, solve_lap_with_rules};
@@ -33,9 +33,9 @@ use super::solve::DpSolution;
 use super::{DpError, DpSettings, Prices, solve_lap};
 use crate::model::Car;
 use crate::model::shift::ThresholdShift;
-use crate::model::table::Table1;
+use crate::model::profile::Profile;
 use crate::model::track::Track;
-use crate::sim::plan::{AttackPlan, RaceStrategy};
+use crate::sim::plan::{AttackPlan, KnotProfile, RaceStrategy};
 use crate::sim::race::{AttackStart, RaceOutcome, RaceRules, run_race};
 use crate::sim::step::Kernel;
 
@@ -121,8 +121,7 @@ pub struct PriceTrial {
     pub strategy: RaceStrategy,
     /// Its race in the race simulator.
     pub outcome: RaceOutcome,
-    /// The race of each attack's own exported strategy (a cap profile per attack, which the
-    /// strategy file cannot hold).
+    /// The race of each attack's own exported strategy (what [`Self::strategy`] holds too).
     pub exact_outcome: RaceOutcome,
 }
 
@@ -188,7 +187,7 @@ pub struct TrialSummary {
     pub raced_time_s: f64,
     /// True if that race counts.
     pub counts: bool,
-    /// The raced time of the strategy file's projection ([`race_strategy`]), s.
+    /// The raced time of the strategy file ([`race_strategy`]), s.
     pub file_raced_time_s: f64,
     /// True if that race counts.
     pub file_counts: bool,
@@ -232,58 +231,64 @@ pub fn solve_attacks(
     Ok(out)
 }
 
-/// The speeds of `sol` (plus `margin`) at the distances `knots`: linear between its stage
-/// starts, and its last stage's speed from there to the lap's end `lap_m`.
-fn target_at(sol: &DpSolution, lap_m: f64, knots: &[f64], margin: f64) -> Vec<f64> {
-    let last = sol.stages[sol.stages.len() - 1];
-    let (mut distance_m, mut speed_mps): (Vec<f64>, Vec<f64>) = sol
-        .stages
-        .iter()
-        .map(|st| (st.distance_m, st.speed_mps))
-        .unzip();
-    distance_m.push(lap_m.max(last.distance_m + last.length_m));
-    speed_mps.push(last.speed_mps);
-    let speed = Table1::new("distance_m", distance_m, speed_mps)
-        .expect("the stages' starts rise along the lap and their speeds are finite");
-    knots.iter().map(|&x| speed.eval(x) + margin).collect()
+/// The knots of all `profiles` in one increasing list (equal knots once).
+fn union_knots<'a>(profiles: impl Iterator<Item = &'a KnotProfile>) -> Vec<f64> {
+    let mut all: Vec<f64> = profiles.flat_map(|p| p.distance_m.iter().copied()).collect();
+    all.sort_by(f64::total_cmp);
+    all.dedup();
+    all
 }
 
-/// The distance-weighted mean battery current of a solution, A.
-fn mean_current_a(sol: &DpSolution) -> f64 {
-    let (mut sum, mut len) = (0.0, 0.0);
-    for st in &sol.stages {
-        sum += st.battery_current_a * st.length_m;
-        len += st.length_m;
+/// `p` evaluated at `knots` (linear between its own knots, constant beyond its ends). Where
+/// `knots` holds all of `p`'s own, the profile they give is `p` itself: a knot added inside
+/// one of its segments lies on that segment's line (and on a constant run is that constant).
+fn resample(p: &KnotProfile, knots: &[f64]) -> Vec<f64> {
+    if p.distance_m.len() < 2 {
+        return vec![p.values[0]; knots.len()];
     }
-    sum / len.max(f64::MIN_POSITIVE)
+    let prof = Profile::from_knots(p.distance_m.clone(), p.values.clone())
+        .expect("an exported profile's knots rise along the lap and its values are finite");
+    knots.iter().map(|&x| prof.at(x)).collect()
 }
 
-/// The attacks as one race strategy in the strategy file's format: the first attack's current
-/// cap, target and gear sections ([`to_strategy`]); each later attack its own target (its DP
-/// speeds at the first's knots) and a cap scale, its mean current over the first's (the format
-/// shares one cap profile between attacks).
+/// The attacks as one race strategy in the strategy file's format, each attack driving its own
+/// exported strategy ([`to_strategy`]): the targets and current caps at the union of the
+/// attacks' knots (the first attack's as the shared profiles, each later attack's as its own
+/// `target_mps` and `cap_a`), the first attack's gear sections as the shared ones and each later
+/// attack's as its own `sections`.
 pub fn race_strategy(
     attacks: &[DpSolution],
     lap_m: f64,
     base: &ThresholdShift,
     e: &ExportSettings,
 ) -> RaceStrategy {
+    let own: Vec<RaceStrategy> = attacks
+        .iter()
+        .map(|sol| to_strategy(sol, lap_m, base, 1, e))
+        .collect();
+    let target_knots = union_knots(own.iter().map(|o| &o.target));
+    let cap_knots = union_knots(own.iter().filter_map(|o| o.current_cap.as_ref()));
+    let cap_of = |o: &RaceStrategy| {
+        o.current_cap
+            .as_ref()
+            .map(|c| resample(c, &cap_knots))
+            .expect("an exported strategy has a cap profile")
+    };
     let mut st = to_strategy(&attacks[0], lap_m, base, attacks.len(), e);
-    let first = mean_current_a(&attacks[0]);
-    for (a, sol) in attacks.iter().enumerate().skip(1) {
+    st.target = KnotProfile {
+        values: resample(&own[0].target, &target_knots),
+        distance_m: target_knots.clone(),
+    };
+    st.current_cap = Some(KnotProfile {
+        values: cap_of(&own[0]),
+        distance_m: cap_knots.clone(),
+    });
+    for (a, o) in own.iter().enumerate().skip(1) {
         st.attacks[a] = AttackPlan {
-            speed_scale: 1.0,
-            cap_scale: if first > 0.0 {
-                mean_current_a(sol) / first
-            } else {
-                1.0
-            },
-            target_mps: Some(target_at(
-                sol,
-                lap_m,
-                &st.target.distance_m,
-                e.target_margin_mps,
-            )),
+            target_mps: Some(resample(&o.target, &target_knots)),
+            cap_a: Some(cap_of(o)),
+            sections: Some(o.shift.sections.clone()),
+            ..AttackPlan::default()
         };
     }
     st
