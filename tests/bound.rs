@@ -724,6 +724,7 @@ fn plan(sc: &Scenario, targets_kmh: &[f64], caps_a: &[f64], scales: &[(f64, f64)
                 target_mps: None,
                 cap_a: None,
                 sections: None,
+            })
             .collect(),
     }
 }

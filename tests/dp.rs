@@ -382,6 +382,11 @@ fn the_race_dp_counts_where_the_unpriced_race_runs_out() {
     );
     assert!(best.exact_outcome.feasible());
     assert_eq!(best.exact_outcome.attacks.len(), 3);
+    // The one strategy file holds every attack's own strategy: it races the same race.
+    assert_eq!(best.outcome.total_time_s, best.exact_outcome.total_time_s);
+    for (a, b) in best.outcome.attacks.iter().zip(&best.exact_outcome.attacks) {
+        assert_eq!(a.lap_time_s, b.lap_time_s);
+    }
     assert!(best.exact_outcome.soc_end() >= race.soc_reserve);
     assert!(best.prices.charge_s_per_ah > 0.0);
 
@@ -478,4 +483,132 @@ fn the_race_dp_exits_1_when_no_race_counts() {
     assert_eq!(code, 1, "{stdout}\n{err}");
     assert!(err.contains("does not count"), "{err}");
     assert!(out.join("race_dp_strategy.toml").exists());
+}
+
+// ---- An attack's own caps and sections in the strategy file ----
+
+use evlap::io::strategy_file::{load_strategy, strategy_toml};
+
+/// A strategy file as this format was before attacks had their own caps and sections.
+const OLD_STRATEGY: &str = r#"schema_version = 1
+note = "written before attacks[].battery_current_a"
+
+[shift]
+up_rpm = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
+down_rpm = [1500.0, 1500.0, 1500.0, 1500.0, 1500.0, 1500.0, 1500.0, 1500.0]
+
+[[shift.sections]]
+start_m = 100.0
+end_m = 300.0
+up_rpm = 3600.0
+down_rpm = 1500.0
+max_gear = 2
+
+[target]
+distance_m = [0.0, 300.0, 600.0]
+speed_mps = [12.0, 10.0, 12.0]
+
+[current_cap]
+distance_m = [0.0, 600.0]
+battery_current_a = [5.0, 4.0]
+
+[[attacks]]
+speed_scale = 1.0
+cap_scale = 1.0
+
+[[attacks]]
+speed_scale = 0.95
+cap_scale = 0.9
+speed_mps = [11.0, 9.0, 11.0]
+"#;
+
+#[test]
+fn old_strategy_files_load_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = common::write(dir.path(), "old.toml", OLD_STRATEGY);
+    let s = load_strategy(&p, 8, 600.0, 2).unwrap();
+    assert!(
+        s.attacks
+            .iter()
+            .all(|a| a.cap_a.is_none() && a.sections.is_none())
+    );
+    assert_eq!(s.attack_cap_a(1), vec![4.5, 3.6]);
+    assert_eq!(
+        s.attack_target_mps(1),
+        vec![11.0 * 0.95, 9.0 * 0.95, 11.0 * 0.95]
+    );
+    assert_eq!(s.attack_shift(1), s.shift);
+    // Written back, it has no new key and reads back the same.
+    let text = strategy_toml(&s, "again");
+    assert_eq!(text.matches("[[shift.sections]]").count(), 1);
+    assert!(!text.contains("attacks.sections"), "{text}");
+    assert_eq!(text.matches("battery_current_a").count(), 1, "{text}");
+    let q = common::write(dir.path(), "again.toml", &text);
+    assert_eq!(load_strategy(&q, 8, 600.0, 2).unwrap(), s);
+}
+
+#[test]
+fn an_attacks_own_caps_and_sections_round_trip_and_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let own = OLD_STRATEGY.to_string()
+        + r#"battery_current_a = [7.0, 6.0]
+
+[[attacks.sections]]
+start_m = 400.0
+end_m = 500.0
+up_rpm = 1.0
+down_rpm = 0.5
+max_gear = 1
+"#;
+    let p = common::write(dir.path(), "own.toml", &own);
+    let s = load_strategy(&p, 8, 600.0, 2).unwrap();
+    // Attack 2's own caps (times its cap scale) and sections; attack 1 the shared ones.
+    assert_eq!(s.attack_cap_a(0), vec![5.0, 4.0]);
+    assert_eq!(s.attack_cap_a(1), vec![7.0 * 0.9, 6.0 * 0.9]);
+    let sh = s.attack_shift(1);
+    assert_eq!(sh.base, s.shift.base);
+    assert_eq!(sh.sections.len(), 1);
+    assert_eq!(
+        (sh.sections[0].start_m, sh.sections[0].rule.max_gear),
+        (400.0, 0)
+    );
+    assert_eq!(s.attack(1).shift, sh);
+    assert_eq!(s.attack(0).shift, s.shift);
+    let q = common::write(dir.path(), "again.toml", &strategy_toml(&s, ""));
+    assert_eq!(load_strategy(&q, 8, 600.0, 2).unwrap(), s);
+
+    // Range-checked with the field's path, one value per cap knot, and a cap profile needed.
+    for (from, to, field) in [
+        (
+            "battery_current_a = [7.0, 6.0]",
+            "battery_current_a = [7.0, -1.0]",
+            "attacks[1].battery_current_a[1]",
+        ),
+        (
+            "battery_current_a = [7.0, 6.0]",
+            "battery_current_a = [7.0]",
+            "attacks[1].battery_current_a",
+        ),
+        (
+            "[current_cap]\ndistance_m = [0.0, 600.0]\nbattery_current_a = [5.0, 4.0]\n",
+            "",
+            "attacks[1].battery_current_a",
+        ),
+        (
+            "start_m = 400.0",
+            "start_m = -4.0",
+            "attacks[1].sections[0].start_m",
+        ),
+        (
+            "max_gear = 1\n",
+            "max_gear = 9\n",
+            "attacks[1].sections[0].max_gear",
+        ),
+    ] {
+        assert!(own.contains(from), "{from}");
+        let bad = own.replace(from, to);
+        let p = common::write(dir.path(), "bad.toml", &bad);
+        let e = load_strategy(&p, 8, 600.0, 2).unwrap_err().to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
 }

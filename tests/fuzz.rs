@@ -218,12 +218,14 @@ impl Pristine {
                     target_mps: None,
                     cap_a: None,
                     sections: None,
+                },
                 AttackPlan {
                     speed_scale: 1.0,
                     cap_scale: 0.95,
                     target_mps: Some(vec![11.0, 12.0, 12.0, 12.5, 11.5]),
                     cap_a: None,
                     sections: None,
+                },
             ],
         };
         files.push(("strategy.toml".into(), strategy_toml(&s, "fuzz base")));

@@ -86,8 +86,11 @@ pub fn replicate(
         .map(|a| {
             // Each attack's own sections, if it has them.
             let shift = strategy.attack_shift(a.min(strategy.attacks.len() - 1));
-            let sections: Vec<(f64, f64)> =
-                shift.sections.iter().map(|t| (t.start_m, t.end_m)).collect();
+            let sections: Vec<(f64, f64)> = shift
+                .sections
+                .iter()
+                .map(|t| (t.start_m, t.end_m))
+                .collect();
             let rules: Vec<SectionRule> = shift.sections.iter().map(|t| t.rule).collect();
             let mut b = StrategyBatch::new(gears, target.clone(), cap.clone(), sections);
             b.push(&LaneValues {

@@ -32,8 +32,8 @@ use super::rules::{ShiftRules, solve_lap_with_rules};
 use super::solve::DpSolution;
 use super::{DpError, DpSettings, Prices, solve_lap};
 use crate::model::Car;
-use crate::model::shift::ThresholdShift;
 use crate::model::profile::Profile;
+use crate::model::shift::ThresholdShift;
 use crate::model::track::Track;
 use crate::sim::plan::{AttackPlan, KnotProfile, RaceStrategy};
 use crate::sim::race::{AttackStart, RaceOutcome, RaceRules, run_race};
@@ -233,7 +233,9 @@ pub fn solve_attacks(
 
 /// The knots of all `profiles` in one increasing list (equal knots once).
 fn union_knots<'a>(profiles: impl Iterator<Item = &'a KnotProfile>) -> Vec<f64> {
-    let mut all: Vec<f64> = profiles.flat_map(|p| p.distance_m.iter().copied()).collect();
+    let mut all: Vec<f64> = profiles
+        .flat_map(|p| p.distance_m.iter().copied())
+        .collect();
     all.sort_by(f64::total_cmp);
     all.dedup();
     all
