@@ -612,3 +612,78 @@ max_gear = 1
         assert!(e.contains(field), "{field}: {e}");
     }
 }
+
+#[test]
+fn a_seed_the_space_cannot_hold_is_raced_as_it_is_and_kept_when_it_wins() {
+    // The race DP's strategy of the small race (its best prices, each attack its own caps and
+    // gear sections) as an extra seed of a short search in the default space (4 target and 4
+    // cap knots shared by the attacks): the projection loses it, its own race does not.
+    let (car, track, race, settings) = small_race();
+    let sc = common::shipped("kv40-race.toml");
+    let kernel = evlap::sim::Kernel::new(&car, &track, sc.sim);
+    let dp = RaceDp {
+        car: &car,
+        track: &track,
+        kernel: &kernel,
+        race: &race,
+        base: &sc.strategy.shift,
+        settings: &settings,
+    };
+    let trial = dp
+        .trial(RacePrices {
+            charge_s_per_ah: 400.0,
+            heat_s_per_k2s: 0.05,
+            tilt: 0.3,
+        })
+        .unwrap();
+    assert!(trial.outcome.feasible(), "{:?}", trial.outcome.violation);
+    let space = evlap::opt::strategy::default_space(
+        &car,
+        track.length_m,
+        race.attacks,
+        4,
+        4,
+        evlap::opt::strategy::ShiftSpace::Fixed(sc.strategy.shift.clone()),
+    );
+    let progress = evlap::opt::objective::Silent;
+    let problem = evlap::opt::objective::RaceProblem::new(
+        &car,
+        &track,
+        kernel.clone(),
+        race,
+        space,
+        &progress,
+    );
+    let found = evlap::opt::pipeline::optimise_seeded(
+        &problem,
+        &sc.strategy.shift,
+        &evlap::opt::search::SearchSettings::evaluations(1, 96),
+        evlap::opt::pipeline::Start {
+            search_anyway: true,
+            bound: None,
+        },
+        std::slice::from_ref(&trial.strategy),
+        &evlap::opt::evaluator::InProcess,
+    )
+    .unwrap();
+    let evlap::opt::pipeline::Optimisation::Optimised(o) = found else {
+        panic!("the search ran")
+    };
+    let seed_s = trial.outcome.total_time_s;
+    let searched_s = o.log.best.as_ref().unwrap().cost;
+    eprintln!(
+        "seed raced {seed_s:.2} s, the search's best {searched_s:.2} s, result {:.2} s ({:?})",
+        o.outcome.total_time_s, o.incumbent_seed
+    );
+    // The result is the better of the two, and it is the seed exactly when the seed won.
+    assert!(o.outcome.feasible());
+    assert_eq!(
+        o.outcome.total_time_s,
+        seed_s.min(searched_s),
+        "the better of the seed's own race and the search's"
+    );
+    assert_eq!(o.incumbent_seed.is_some(), seed_s < searched_s);
+    if o.incumbent_seed.is_some() {
+        assert_eq!(o.strategy, trial.strategy);
+    }
+}

@@ -104,9 +104,10 @@ pub struct Args {
     #[arg(long, conflicts_with = "resume")]
     bound_solves: Option<usize>,
     /// Seed the search also with the dynamic programme's strategies (docs/dp.md): the race DP's
-    /// (the race's attacks priced on charge and heat, a short price search on a 5 m × 0.2 m/s
-    /// grid, about 12 trials of a few seconds each) and one standing attack solved with the
-    /// scenario's shift rules at 100/90/80 % of its cap, resampled at the search's knots.
+    /// (the race's attacks priced on charge and heat with the scenario's shift rules, a price
+    /// search of 24 trials on a 5 m × 0.2 m/s grid, about 5 s of CPU each) and one standing
+    /// attack solved with the shift rules at 100/90/80 % of its cap, resampled at the search's
+    /// knots. Each is also raced as it is, and is the result if it beats the search's best.
     #[arg(long)]
     seed_dp: bool,
     /// Output folder (default: a new folder under results/).
@@ -633,6 +634,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         log,
         baseline,
         swarm_stop,
+        incumbent_seed,
     } = match found {
         Optimisation::Optimised(o) => *o,
         Optimisation::NoBaseline(closest) => {
@@ -756,6 +758,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         &baseline.outcome,
     );
     common::print_race("optimised:", &outcome);
+    if let Some(i) = incumbent_seed {
+        println!(
+            "  (the dynamic programme's seed {} raced as it is: faster than the search's best)",
+            i + 1
+        );
+    }
     if let Some(b) = bound_s {
         println!(
             "  lower bound {} ({b:.1} s): gap {:.2} %",

@@ -42,6 +42,9 @@ pub struct Optimised {
     pub baseline: Baseline,
     /// Why the swarm stopped.
     pub swarm_stop: String,
+    /// The index of the extra seed (of [`optimise_seeded`]) that is the best strategy, raced as
+    /// it is, when it beat the search (`None`: the search's best).
+    pub incumbent_seed: Option<usize>,
 }
 
 /// What [`optimise`] ended with.
@@ -81,7 +84,10 @@ pub fn optimise_with(
 }
 
 /// [`optimise_with`] with `extra` strategies (e.g. the dynamic programme's, docs/dp.md) among
-/// the search's seeds, each projected into the problem's space.
+/// the search's seeds, each projected into the problem's space. Each is also raced as it is:
+/// the projection may lose what the space cannot hold (the race DP's strategy has a cap profile
+/// and gear sections per attack at hundreds of knots), so an extra strategy whose own race beats
+/// the search's best (by the search's cost) is the result, the incumbent.
 pub fn optimise_seeded(
     problem: &RaceProblem,
     shift: &ThresholdShift,
@@ -127,6 +133,22 @@ pub fn optimise_seeded(
             best.cost
         )));
     }
+    let mut found = (strategy, runs, outcome, cost, None);
+    for (i, s) in extra.iter().enumerate() {
+        let (runs, outcome) = run_race(
+            problem.car,
+            problem.track,
+            &problem.kernel,
+            &problem.params,
+            &s.attack_strategies(),
+            &problem.rules,
+        );
+        let cost = race_cost(&outcome, &problem.rules, problem.track.length_m);
+        if cost < found.3 {
+            found = (s.clone(), runs, outcome, cost, Some(i));
+        }
+    }
+    let (strategy, runs, outcome, _, incumbent_seed) = found;
     Ok(Optimisation::Optimised(Box::new(Optimised {
         strategy,
         runs,
@@ -134,5 +156,6 @@ pub fn optimise_seeded(
         log: result.log,
         baseline,
         swarm_stop: result.swarm_stop,
+        incumbent_seed,
     })))
 }

@@ -56,11 +56,11 @@ pub fn dp_seeds(
         .collect())
 }
 
-/// The race DP's seeds: the race DP ([`super::race`]) on the seed grid with free shifts and a
-/// short price search (at most [`RACE_SEED_TRIALS`] trials) at the cap `cap_a` (the search
-/// space's largest), its best strategy as one strategy file (the first attack's cap profile,
-/// later attacks' targets and cap scales), followed by [`dp_seeds`]' one-attack strategies.
-/// The price search is skipped (only [`dp_seeds`]) when no trial's race counts.
+/// The race DP's seeds: the race DP ([`super::race`]) on the seed grid with the car's shift
+/// rules and its price search (at most [`RACE_SEED_TRIALS`] trials) at the cap `cap_a` (the
+/// search space's largest), its best strategy as one strategy file (every attack its own
+/// target, caps and gear sections: it races the race DP's race), followed by [`dp_seeds`]'
+/// one-attack strategies. Without a trial whose race counts, only [`dp_seeds`].
 pub fn race_dp_seeds(
     car: &Car,
     track: &Track,
@@ -75,7 +75,7 @@ pub fn race_dp_seeds(
     dp.cap_a = cap_a;
     let settings = RaceDpSettings {
         dp,
-        shift_rules: None,
+        shift_rules: Some(ShiftRules::from_timing(&car.shift_timing)),
         export: ExportSettings::default(),
         search: PriceSearch {
             max_trials: RACE_SEED_TRIALS,
@@ -103,5 +103,6 @@ pub fn race_dp_seeds(
     Ok(seeds)
 }
 
-/// Trials of the race DP's price search for the seeds (about 3 s each on kv40's seed grid).
-pub const RACE_SEED_TRIALS: usize = 12;
+/// Trials of the race DP's price search for the seeds (on kv40's seed grid with the shift rules
+/// about 5 s of CPU each): the command's default search, which found kv40-race's 1321.96 s.
+pub const RACE_SEED_TRIALS: usize = 24;
