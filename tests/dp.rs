@@ -646,14 +646,8 @@ fn a_seed_the_space_cannot_hold_is_raced_as_it_is_and_kept_when_it_wins() {
         evlap::opt::strategy::ShiftSpace::Fixed(sc.strategy.shift.clone()),
     );
     let progress = evlap::opt::objective::Silent;
-    let problem = evlap::opt::objective::RaceProblem::new(
-        &car,
-        &track,
-        kernel.clone(),
-        race,
-        space,
-        &progress,
-    );
+    let problem =
+        evlap::opt::objective::RaceProblem::new(&car, &track, kernel, race, space, &progress);
     let found = evlap::opt::pipeline::optimise_seeded(
         &problem,
         &sc.strategy.shift,

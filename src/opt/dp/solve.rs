@@ -493,8 +493,11 @@ impl<'a> Problem<'a> {
                 )
             }
         };
-        // (`!(<)`, not `>=`: a NaN voltage passes, as the step kernel's sequence lets it.)
-        (!(v_b < car.battery.cutoff_voltage_v)).then_some(Drive {
+        // (Not `>=`: a NaN voltage passes, as the DP's transition always let it.)
+        if v_b < car.battery.cutoff_voltage_v {
+            return None;
+        }
+        Some(Drive {
             tractive_n,
             i_b,
             v_b,
