@@ -11,6 +11,7 @@
 //! cornering envelope the only control is the simulator's: no drive and the automatic brake.
 //!
 //! - [`grid`]: the stages and the speed grid with its interpolation.
+//! - `drive`: a transition's drive, kept across the stages that share the pack state and cap.
 //! - [`solve`]: the transition, the backward pass (rayon across the speed grid) and the forward
 //!   pass that reads the solution off.
 //! - [`rules`]: the same with the scenario's shift rules (the gear and the time since the last
@@ -21,6 +22,7 @@
 //! - [`export`]: the solution as a strategy the race simulator drives (the upper bound).
 
 pub mod bound;
+mod drive;
 pub mod export;
 pub mod grid;
 pub mod race;

@@ -21,7 +21,8 @@
 
 use rayon::prelude::*;
 
-use super::solve::{Control, DpSolution, DriveRow, DriveStamp, GridSteps, Problem, Step, Tally};
+use super::drive::{DriveRow, DriveStamp, GridSteps};
+use super::solve::{Control, DpSolution, Problem, Step, Tally};
 use super::{DpError, DpSettings};
 use crate::model::battery::PackState;
 use crate::model::track::{Track, TrackPoint};
