@@ -382,6 +382,11 @@ fn the_race_dp_counts_where_the_unpriced_race_runs_out() {
     );
     assert!(best.exact_outcome.feasible());
     assert_eq!(best.exact_outcome.attacks.len(), 3);
+    // The one strategy file holds every attack's own strategy: it races the same race.
+    assert_eq!(best.outcome.total_time_s, best.exact_outcome.total_time_s);
+    for (a, b) in best.outcome.attacks.iter().zip(&best.exact_outcome.attacks) {
+        assert_eq!(a.lap_time_s, b.lap_time_s);
+    }
     assert!(best.exact_outcome.soc_end() >= race.soc_reserve);
     assert!(best.prices.charge_s_per_ah > 0.0);
 
@@ -425,5 +430,254 @@ fn a_higher_charge_price_never_draws_more_charge() {
             a.charge_c
         );
         last = a.charge_c;
+    }
+}
+
+#[test]
+fn the_race_dp_exits_1_when_no_race_counts() {
+    // A reserve of 90 %: three attacks never keep it, so no trial's race counts. A coarse grid
+    // (20 m × 0.5 m/s, 4 levels, one SOC pass) keeps it cheap.
+    let dir = tempfile::tempdir().unwrap();
+    let text = common::shipped_text_absolute("kv40-race.toml")
+        .replace("soc_reserve = 0.05", "soc_reserve = 0.9");
+    assert!(text.contains("soc_reserve = 0.9"));
+    let p = common::write(dir.path(), "reserve.toml", &text);
+    let coarse = [
+        "--grid-m",
+        "20",
+        "--speed-step-mps",
+        "0.5",
+        "--levels",
+        "4",
+        "--iterations",
+        "1",
+    ];
+    let out = dir.path().join("search");
+    let mut args = vec![
+        "dp",
+        p.to_str().unwrap(),
+        "--race",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(coarse);
+    let (code, stdout, err) = common::evlap(&args);
+    assert_eq!(code, 1, "{stdout}\n{err}");
+    assert!(err.contains("no race that counts"), "{err}");
+    let json = std::fs::read_to_string(out.join("race_dp.json")).unwrap();
+    assert!(json.contains("\"raced_feasible\": false"), "{json}");
+
+    // One price set whose race does not count: exit 1 too, after writing its results.
+    let out = dir.path().join("one");
+    let mut args = vec![
+        "dp",
+        p.to_str().unwrap(),
+        "--race",
+        "--charge-price",
+        "400",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(coarse);
+    let (code, stdout, err) = common::evlap(&args);
+    assert_eq!(code, 1, "{stdout}\n{err}");
+    assert!(err.contains("does not count"), "{err}");
+    assert!(out.join("race_dp_strategy.toml").exists());
+}
+
+// ---- An attack's own caps and sections in the strategy file ----
+
+use evlap::io::strategy_file::{load_strategy, strategy_toml};
+
+/// A strategy file as this format was before attacks had their own caps and sections.
+const OLD_STRATEGY: &str = r#"schema_version = 1
+note = "written before attacks[].battery_current_a"
+
+[shift]
+up_rpm = [3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0]
+down_rpm = [1500.0, 1500.0, 1500.0, 1500.0, 1500.0, 1500.0, 1500.0, 1500.0]
+
+[[shift.sections]]
+start_m = 100.0
+end_m = 300.0
+up_rpm = 3600.0
+down_rpm = 1500.0
+max_gear = 2
+
+[target]
+distance_m = [0.0, 300.0, 600.0]
+speed_mps = [12.0, 10.0, 12.0]
+
+[current_cap]
+distance_m = [0.0, 600.0]
+battery_current_a = [5.0, 4.0]
+
+[[attacks]]
+speed_scale = 1.0
+cap_scale = 1.0
+
+[[attacks]]
+speed_scale = 0.95
+cap_scale = 0.9
+speed_mps = [11.0, 9.0, 11.0]
+"#;
+
+#[test]
+fn old_strategy_files_load_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = common::write(dir.path(), "old.toml", OLD_STRATEGY);
+    let s = load_strategy(&p, 8, 600.0, 2).unwrap();
+    assert!(
+        s.attacks
+            .iter()
+            .all(|a| a.cap_a.is_none() && a.sections.is_none())
+    );
+    assert_eq!(s.attack_cap_a(1), vec![4.5, 3.6]);
+    assert_eq!(
+        s.attack_target_mps(1),
+        vec![11.0 * 0.95, 9.0 * 0.95, 11.0 * 0.95]
+    );
+    assert_eq!(s.attack_shift(1), s.shift);
+    // Written back, it has no new key and reads back the same.
+    let text = strategy_toml(&s, "again");
+    assert_eq!(text.matches("[[shift.sections]]").count(), 1);
+    assert!(!text.contains("attacks.sections"), "{text}");
+    assert_eq!(text.matches("battery_current_a").count(), 1, "{text}");
+    let q = common::write(dir.path(), "again.toml", &text);
+    assert_eq!(load_strategy(&q, 8, 600.0, 2).unwrap(), s);
+}
+
+#[test]
+fn an_attacks_own_caps_and_sections_round_trip_and_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let own = OLD_STRATEGY.to_string()
+        + r#"battery_current_a = [7.0, 6.0]
+
+[[attacks.sections]]
+start_m = 400.0
+end_m = 500.0
+up_rpm = 1.0
+down_rpm = 0.5
+max_gear = 1
+"#;
+    let p = common::write(dir.path(), "own.toml", &own);
+    let s = load_strategy(&p, 8, 600.0, 2).unwrap();
+    // Attack 2's own caps (times its cap scale) and sections; attack 1 the shared ones.
+    assert_eq!(s.attack_cap_a(0), vec![5.0, 4.0]);
+    assert_eq!(s.attack_cap_a(1), vec![7.0 * 0.9, 6.0 * 0.9]);
+    let sh = s.attack_shift(1);
+    assert_eq!(sh.base, s.shift.base);
+    assert_eq!(sh.sections.len(), 1);
+    assert_eq!(
+        (sh.sections[0].start_m, sh.sections[0].rule.max_gear),
+        (400.0, 0)
+    );
+    assert_eq!(s.attack(1).shift, sh);
+    assert_eq!(s.attack(0).shift, s.shift);
+    let q = common::write(dir.path(), "again.toml", &strategy_toml(&s, ""));
+    assert_eq!(load_strategy(&q, 8, 600.0, 2).unwrap(), s);
+
+    // Range-checked with the field's path, one value per cap knot, and a cap profile needed.
+    for (from, to, field) in [
+        (
+            "battery_current_a = [7.0, 6.0]",
+            "battery_current_a = [7.0, -1.0]",
+            "attacks[1].battery_current_a[1]",
+        ),
+        (
+            "battery_current_a = [7.0, 6.0]",
+            "battery_current_a = [7.0]",
+            "attacks[1].battery_current_a",
+        ),
+        (
+            "[current_cap]\ndistance_m = [0.0, 600.0]\nbattery_current_a = [5.0, 4.0]\n",
+            "",
+            "attacks[1].battery_current_a",
+        ),
+        (
+            "start_m = 400.0",
+            "start_m = -4.0",
+            "attacks[1].sections[0].start_m",
+        ),
+        (
+            "max_gear = 1\n",
+            "max_gear = 9\n",
+            "attacks[1].sections[0].max_gear",
+        ),
+    ] {
+        assert!(own.contains(from), "{from}");
+        let bad = own.replace(from, to);
+        let p = common::write(dir.path(), "bad.toml", &bad);
+        let e = load_strategy(&p, 8, 600.0, 2).unwrap_err().to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
+}
+
+#[test]
+fn a_seed_the_space_cannot_hold_is_raced_as_it_is_and_kept_when_it_wins() {
+    // The race DP's strategy of the small race (its best prices, each attack its own caps and
+    // gear sections) as an extra seed of a short search in the default space (4 target and 4
+    // cap knots shared by the attacks): the projection loses it, its own race does not.
+    let (car, track, race, settings) = small_race();
+    let sc = common::shipped("kv40-race.toml");
+    let kernel = evlap::sim::Kernel::new(&car, &track, sc.sim);
+    let dp = RaceDp {
+        car: &car,
+        track: &track,
+        kernel: &kernel,
+        race: &race,
+        base: &sc.strategy.shift,
+        settings: &settings,
+    };
+    let trial = dp
+        .trial(RacePrices {
+            charge_s_per_ah: 400.0,
+            heat_s_per_k2s: 0.05,
+            tilt: 0.3,
+        })
+        .unwrap();
+    assert!(trial.outcome.feasible(), "{:?}", trial.outcome.violation);
+    let space = evlap::opt::strategy::default_space(
+        &car,
+        track.length_m,
+        race.attacks,
+        4,
+        4,
+        evlap::opt::strategy::ShiftSpace::Fixed(sc.strategy.shift.clone()),
+    );
+    let progress = evlap::opt::objective::Silent;
+    let problem =
+        evlap::opt::objective::RaceProblem::new(&car, &track, kernel, race, space, &progress);
+    let found = evlap::opt::pipeline::optimise_seeded(
+        &problem,
+        &sc.strategy.shift,
+        &evlap::opt::search::SearchSettings::evaluations(1, 96),
+        evlap::opt::pipeline::Start {
+            search_anyway: true,
+            bound: None,
+        },
+        std::slice::from_ref(&trial.strategy),
+        &evlap::opt::evaluator::InProcess,
+    )
+    .unwrap();
+    let evlap::opt::pipeline::Optimisation::Optimised(o) = found else {
+        panic!("the search ran")
+    };
+    let seed_s = trial.outcome.total_time_s;
+    let searched_s = o.log.best.as_ref().unwrap().cost;
+    eprintln!(
+        "seed raced {seed_s:.2} s, the search's best {searched_s:.2} s, result {:.2} s ({:?})",
+        o.outcome.total_time_s, o.incumbent_seed
+    );
+    // The result is the better of the two, and it is the seed exactly when the seed won.
+    assert!(o.outcome.feasible());
+    assert_eq!(
+        o.outcome.total_time_s,
+        seed_s.min(searched_s),
+        "the better of the seed's own race and the search's"
+    );
+    assert_eq!(o.incumbent_seed.is_some(), seed_s < searched_s);
+    if o.incumbent_seed.is_some() {
+        assert_eq!(o.strategy, trial.strategy);
     }
 }

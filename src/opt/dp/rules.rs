@@ -10,7 +10,7 @@
 //! a shift is one macro transition that covers its whole pause.
 //!
 //! **Controls** in gear g: coasting or a demand level in g (the free DP's transition,
-//! [`Problem::step`]), `τ` advancing by the stage's time; and, when free to shift, a shift to
+//! [`Problem::step_at`]), `τ` advancing by the stage's time; and, when free to shift, a shift to
 //! any gear within `max_step_gears`: the car coasts `pause_s` in the simulator's steps (the
 //! automatic brake acting above the envelope), reaching some point inside a later stage; from
 //! there to that stage's end it coasts or drives at full demand in the new gear, the forces
@@ -21,6 +21,7 @@
 
 use rayon::prelude::*;
 
+use super::drive::{DriveRow, DriveStamp, GridSteps};
 use super::solve::{Control, DpSolution, Problem, Step, Tally};
 use super::{DpError, DpSettings};
 use crate::model::battery::PackState;
@@ -134,6 +135,9 @@ struct Pause {
     /// The node at or after `x` (after the shift's node).
     node: usize,
     road: TrackPoint,
+    /// Coasting from `x` to `node` (with the automatic brake above the envelope), if the pause
+    /// ends before the node and the car does not stop.
+    coast: Option<Step>,
 }
 
 /// A shift's macro transition.
@@ -152,6 +156,7 @@ struct Macro {
 /// Per-thread work space of the backward pass.
 struct Scratch {
     shifts: Vec<f64>,
+    steps: Vec<Step>,
     best: Vec<f64>,
     profile: Vec<f64>,
 }
@@ -204,19 +209,40 @@ impl Rules<'_, '_> {
         k
     }
 
-    /// The pause of a shift begun at node `k` from speed `v`: coasting `pause_s` in the
-    /// simulator's steps. `None` if the car stops.
-    fn pause(&self, k: usize, v: f64) -> Option<Pause> {
+    /// The pause of a shift begun at node `k` from speed `v` with the pack at `pack`: coasting
+    /// `pause_s` in the simulator's steps, and the coasting piece after it to the node (the same
+    /// for every gear shifted into). `None` if the car stops in the pause.
+    fn pause(&self, k: usize, v: f64, pack: &PackState) -> Option<Pause> {
         let p = self.p;
-        let lap = p.nodes[p.nodes.len() - 1];
+        let n = p.nodes.len() - 1;
+        let lap = p.nodes[n];
         let (x, v, t) = p.coast_for(p.nodes[k], lap, v, self.r.pause_s)?;
         let node = self.node_at_or_after(x).max(k + 1);
+        let road = p.track.at(x);
+        let coast = if x >= p.nodes[n] - 1e-9 || p.nodes[node] - x <= 1e-9 {
+            None
+        } else if v > road.speed_limit_mps {
+            p.coast(x, p.nodes[node], v, f64::INFINITY)
+                .map(|(v1, dt)| Step {
+                    v1,
+                    dt,
+                    i_b: 0.0,
+                    v_b: pack.ocv_v,
+                })
+        } else {
+            let c = Control {
+                gear: None,
+                demand_a: 0.0,
+            };
+            p.step_on(&road, p.nodes[node] - x, pack, v, c, f64::INFINITY)
+        };
         Some(Pause {
             x,
             v,
             t,
             node,
-            road: p.track.at(x),
+            road,
+            coast,
         })
     }
 
@@ -268,30 +294,22 @@ impl Rules<'_, '_> {
                 piece: Some((demand, s)),
             }
         };
+        let coast = ps.coast.map(|s| finish(0.0, s));
         if vp > ps.road.speed_limit_mps {
-            let (v1, dt) = p.coast(x, p.nodes[node], vp, f64::INFINITY)?;
-            let s = Step {
-                v1,
-                dt,
-                i_b: 0.0,
-                v_b: pack.ocv_v,
-            };
-            return Some(finish(0.0, s));
+            // Above the envelope: coasting with the automatic brake, no drive.
+            return coast;
         }
-        let coast = Control {
-            gear: None,
-            demand_a: 0.0,
-        };
         let full = Control {
             gear: Some(to),
             demand_a: p.car.controller.motor_current_rating_a,
         };
-        [coast, full]
+        let drive = p
+            .step_on(&ps.road, rest, pack, vp, full, cap_a)
+            .map(|s| finish(full.demand_a, s));
+        // Coasting first: it wins a tie.
+        [coast, drive]
             .into_iter()
-            .filter_map(|c| {
-                p.step_on(&ps.road, rest, pack, vp, c, cap_a)
-                    .map(|s| finish(c.demand_a, s))
-            })
+            .flatten()
             .min_by(|a, b| a.cost.total_cmp(&b.cost))
     }
 
@@ -305,7 +323,10 @@ impl Rules<'_, '_> {
         std::iter::once(0).chain(1 + g * self.levels..1 + (g + 1) * self.levels)
     }
 
-    /// Values at node `k` for every gear and τ at speed point `j` into `out`.
+    /// Values at node `k` for every gear and τ at speed point `j` into `out`, the drives of
+    /// stamp `stamp` in `drive`; `mins` holds the next node's least value over τ by speed point
+    /// and gear.
+    #[allow(clippy::too_many_arguments)]
     fn node_values(
         &self,
         k: usize,
@@ -314,49 +335,78 @@ impl Rules<'_, '_> {
         rows: &[f32],
         out: &mut [f32],
         scratch: &mut Scratch,
+        (stamp, drive): (u32, &mut DriveRow),
+        mins: &[f32],
     ) {
         let p = self.p;
         let v = p.grid.speed_mps(j);
         let next = &rows[..self.stride];
         let per_g = self.tau.last + 1;
         scratch.shifts.clear();
-        let ps = self.pause(k, v);
+        let ps = self.pause(k, v, pack);
         scratch.shifts.extend((0..self.gears).map(|to| {
             ps.as_ref()
                 .and_then(|ps| self.shift(ps, pack, to, rows, k + 1, p.stage_cap_a[k]))
                 .map_or(f64::INFINITY, |m| m.cost)
         }));
         out.fill(f32::INFINITY);
-        let coast = p.step(k, pack, v, p.controls[0]);
+        let mut steps = GridSteps::new(p, k, pack, v, stamp, drive);
+        let coast = steps.step(p, 0);
         let grid = &p.grid;
         for g in 0..self.gears {
             let best = &mut scratch.best[..per_g];
             best.fill(f64::INFINITY);
+            // A shift (from the last point, free to shift), first: the values are minima, and
+            // the order in which their candidates come does not change them.
+            let free = self.tau.last;
+            for to in self.targets(g).filter(|&to| to != g) {
+                if scratch.shifts[to] < best[free] {
+                    best[free] = scratch.shifts[to];
+                }
+            }
+            // The steps in g: coasting, then the levels up to the first the controller limits.
+            let gear_steps = &mut scratch.steps;
+            gear_steps.clear();
             let mut before: Option<Step> = None;
             for c in self.in_gear(g) {
                 let st = if c == 0 {
-                    coast
+                    coast.map(|s| (s, false))
                 } else {
-                    p.step(k, pack, v, p.controls[c])
+                    steps.step_limited(p, c)
                 };
-                let Some(st) = st else { continue };
+                let Some((st, limited)) = st else { continue };
                 // A level whose step equals the level below's is limited by the controller, and
                 // so is every level above it: they all give this step (`Controller::deliver`).
                 if c > 1 + g * self.levels && before == Some(st) {
                     break;
                 }
                 before = (c > 0).then_some(st);
-                let stage = p.cost(&st);
+                gear_steps.push(st);
+                // The controller says so: the next level would give this step and stop here.
+                if limited {
+                    break;
+                }
+            }
+            // Their values, the highest level first (the one that wins most often), so that
+            // `worst` is low early: a step whose stage cost plus the least value of the next
+            // node's two speed points (any τ) is above the worst of `best` improves no τ point
+            // and is skipped. An interpolation of finite values lies at or above the lesser
+            // within a few rounding errors of the values (times of at most a race), which the
+            // margin of 1e-9 (relative) covers many times over; infinite ones give infinity.
+            let mut worst = best.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            for st in gear_steps.iter().rev() {
+                let stage = p.cost(st);
                 // The next node's values at v₁ for every τ, then interpolated in τ.
                 let x = (st.v1 / grid.step_mps).max(0.0);
                 let j1 = (x as usize).min(grid.len - 2);
+                let floor =
+                    f64::from(mins[j1 * self.gears + g].min(mins[(j1 + 1) * self.gears + g]));
+                if stage + floor > worst + 1e-9 * (1.0 + worst.abs() + stage.abs()) {
+                    continue;
+                }
                 let tv = (x - j1 as f64).min(1.0);
                 let lo = &next[self.idx(j1, g, 0)..][..per_g];
                 let hi = &next[self.idx(j1 + 1, g, 0)..][..per_g];
-                let prof = &mut scratch.profile[..per_g];
-                for m in 0..per_g {
-                    prof[m] = lerp(lo[m] as f64, hi[m] as f64, tv);
-                }
                 // `τ_m + Δt` lies `Δt / step` points above `τ_m`: on the uniform grid the same
                 // whole and fractional part for every m (one floor per control, not per τ);
                 // from the interval on the car is free (the last point), as `TauGrid::locate`.
@@ -365,6 +415,11 @@ impl Rules<'_, '_> {
                 let q = st.dt / self.tau.step_s;
                 let up = q as usize;
                 let w = q - up as f64;
+                // Only the points `up..=last` are read below.
+                let prof = &mut scratch.profile[..per_g];
+                for m in up.min(last)..per_g {
+                    prof[m] = lerp(lo[m] as f64, hi[m] as f64, tv);
+                }
                 for (m, b) in best.iter_mut().enumerate() {
                     let val = if m == last || m + up >= last {
                         prof[last]
@@ -378,12 +433,7 @@ impl Rules<'_, '_> {
                         *b = cost;
                     }
                 }
-            }
-            let free = self.tau.last;
-            for to in self.targets(g).filter(|&to| to != g) {
-                if scratch.shifts[to] < best[free] {
-                    best[free] = scratch.shifts[to];
-                }
+                worst = best.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             }
             for m in 0..per_g {
                 out[g * per_g + m] = best[m] as f32;
@@ -397,21 +447,33 @@ impl Rules<'_, '_> {
         let n = p.nodes.len() - 1;
         let mut all = vec![0.0f32; (n + 1) * self.stride];
         let per_j = self.gears * (self.tau.last + 1);
+        let mut drives = vec![DriveRow::new(p.controls.len()); p.grid.len];
+        let mut stamps = DriveStamp::default();
+        let mut mins = vec![0.0f32; p.grid.len * self.gears];
         for k in (0..n).rev() {
             let (head, tail) = all.split_at_mut((k + 1) * self.stride);
             let row = &mut head[k * self.stride..];
             let pack = p.car.battery.pack_at(soc[k]);
             let per_g = self.tau.last + 1;
-            row.par_chunks_mut(per_j).enumerate().for_each_init(
-                || Scratch {
-                    shifts: Vec::with_capacity(self.gears),
-                    best: vec![0.0; per_g],
-                    profile: vec![0.0; per_g],
-                },
-                |scratch, (j, out)| {
-                    self.node_values(k, &pack, j, tail, out, scratch);
-                },
-            );
+            let stamp = stamps.of(soc[k], p.stage_cap_a[k]);
+            // The next node's least value over τ at each speed point and gear.
+            for (m, vals) in mins.iter_mut().zip(tail[..self.stride].chunks_exact(per_g)) {
+                *m = vals.iter().copied().fold(f32::INFINITY, f32::min);
+            }
+            row.par_chunks_mut(per_j)
+                .zip(drives.par_iter_mut())
+                .enumerate()
+                .for_each_init(
+                    || Scratch {
+                        shifts: Vec::with_capacity(self.gears),
+                        steps: Vec::with_capacity(1 + self.levels),
+                        best: vec![0.0; per_g],
+                        profile: vec![0.0; per_g],
+                    },
+                    |scratch, (j, (out, drive))| {
+                        self.node_values(k, &pack, j, tail, out, scratch, (stamp, drive), &mins);
+                    },
+                );
         }
         all
     }
@@ -453,7 +515,7 @@ impl Rules<'_, '_> {
             }
             let mut shift: Option<(usize, Macro)> = None;
             let ps = (tau >= self.r.min_interval_s)
-                .then(|| self.pause(k, v))
+                .then(|| self.pause(k, v, &pack))
                 .flatten();
             if let Some(ps) = ps {
                 for to in self.targets(g).filter(|&to| to != g) {

@@ -23,6 +23,7 @@
 
 use rayon::prelude::*;
 
+use super::drive::{Drive, DriveRow, DriveStamp, GridSteps};
 use super::grid::{SpeedGrid, stage_nodes_m};
 use super::{DpError, DpSettings};
 use crate::model::Car;
@@ -31,7 +32,7 @@ use crate::model::breaker::BreakerState;
 use crate::model::motor::RPM_TO_RAD_PER_S;
 use crate::model::num::max;
 use crate::model::track::{Track, TrackPoint};
-use crate::model::vehicle;
+use crate::model::vehicle::{self, RoadLoad};
 use crate::sim::step::Lane;
 
 /// One stage of the solution, as driven.
@@ -254,12 +255,6 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// The transition from `v0` over stage `k` with pack state `pack`, under the stage's cap.
-    #[inline]
-    pub(crate) fn step(&self, k: usize, pack: &PackState, v0: f64, c: Control) -> Option<Step> {
-        self.step_at(k, pack, v0, c, self.stage_cap_a[k])
-    }
-
     /// The transition from `v0` over stage `k` with pack state `pack` under the cap `cap_a`.
     #[inline]
     pub(crate) fn step_at(
@@ -312,7 +307,7 @@ impl<'a> Problem<'a> {
     }
 
     /// The transition from `v0` at or below the envelope over `h` metres of road `road`, the
-    /// forces held (the kernel's sequence).
+    /// forces held (the kernel's sequence: [`Self::drive`], the road load, [`Self::motion`]).
     #[inline]
     pub(super) fn step_on(
         &self,
@@ -323,9 +318,25 @@ impl<'a> Problem<'a> {
         c: Control,
         cap_a: f64,
     ) -> Option<Step> {
+        let d = self.drive(pack, v0, c, cap_a)?;
+        self.motion(h, v0, d, &self.load(road, v0))
+    }
+
+    /// The road load at `v0` on road `road`.
+    #[inline]
+    pub(super) fn load(&self, road: &TrackPoint, v0: f64) -> RoadLoad {
+        self.lane.road.at(v0, road.sin_grade, road.cos_grade)
+    }
+
+    /// The controller's and the motor's side of control `c` at `v0` with pack state `pack` under
+    /// the cap `cap_a` (the cap after the low-voltage cutback, the delivered current, the motor
+    /// map, the freewheel and the gear's factor): `None` below the cut-off voltage. It does not
+    /// depend on the road.
+    #[inline]
+    pub(super) fn drive(&self, pack: &PackState, v0: f64, c: Control, cap_a: f64) -> Option<Drive> {
         let car = self.car;
-        let (tractive, i_b, v_b) = match c.gear {
-            None => (0.0, 0.0, pack.ocv_v),
+        let (tractive_n, i_b, v_b, limited) = match c.gear {
+            None => (0.0, 0.0, pack.ocv_v, false),
             Some(g) => {
                 let rpm = v0 * car.gears.rpm_per_mps[g];
                 let cap = car.controller.cap_for_voltage_a(pack, cap_a);
@@ -345,14 +356,27 @@ impl<'a> Problem<'a> {
                     torque * car.gears.force_per_nm[g],
                     elec.battery_current_a,
                     elec.battery_voltage_v,
+                    elec.limited,
                 )
             }
         };
+        // (Not `>=`: a NaN voltage passes, as the DP's transition always let it.)
         if v_b < car.battery.cutoff_voltage_v {
             return None;
         }
-        let load = self.lane.road.at(v0, road.sin_grade, road.cos_grade);
-        let a = vehicle::acceleration_mps2(self.lane.inv_m_eff_kg, v0, tractive, 0.0, &load);
+        Some(Drive {
+            tractive_n,
+            i_b,
+            v_b,
+            limited,
+        })
+    }
+
+    /// The motion over `h` metres from `v0` under the drive `d` and the road load `load`, the
+    /// forces held: `None` if the car stops.
+    #[inline]
+    pub(super) fn motion(&self, h: f64, v0: f64, d: Drive, load: &RoadLoad) -> Option<Step> {
+        let a = vehicle::acceleration_mps2(self.lane.inv_m_eff_kg, v0, d.tractive_n, 0.0, load);
         let v1_sq = v0 * v0 + 2.0 * a * h;
         if v1_sq <= 0.0 {
             return None;
@@ -361,8 +385,8 @@ impl<'a> Problem<'a> {
         Some(Step {
             v1,
             dt: 2.0 * h / (v0 + v1),
-            i_b,
-            v_b,
+            i_b: d.i_b,
+            v_b: d.v_b,
         })
     }
 
@@ -431,30 +455,32 @@ impl<'a> Problem<'a> {
         (v > 0.0).then_some((x, v, t))
     }
 
-    /// The best control from `v0` at stage `k` against the cost-to-go `next` (at node k + 1):
+    /// The best control against the cost-to-go `next` (at the stage's end node), `step` giving
+    /// each control's step (by its index in `controls`) and whether the controller limited it:
     /// its cost, the control and the step.
     #[inline]
     fn best(
         &self,
-        k: usize,
-        pack: &PackState,
-        v0: f64,
         next: &[f64],
-        cap_a: f64,
+        mut step: impl FnMut(usize) -> Option<(Step, bool)>,
     ) -> Option<(f64, Control, Step)> {
         let mut best: Option<(f64, Control, Step)> = None;
         // A level whose step equals the level below's in the same gear is limited by the
         // controller, and so is every level above it (`Controller::deliver`): skip the gear's rest.
+        // So is every level above one the controller reports limited (they give its step).
         let mut before: Option<(Option<usize>, Step)> = None;
         let mut saturated: Option<usize> = None;
-        for &c in &self.controls {
+        for (i, &c) in self.controls.iter().enumerate() {
             if c.gear.is_some() && c.gear == saturated {
                 continue;
             }
-            if let Some(s) = self.step_at(k, pack, v0, c, cap_a) {
+            if let Some((s, limited)) = step(i) {
                 if c.gear.is_some() && before == Some((c.gear, s)) {
                     saturated = c.gear;
                     continue;
+                }
+                if limited {
+                    saturated = c.gear;
                 }
                 before = Some((c.gear, s));
                 let cost = self.cost(&s) + self.grid.interpolate(next, s.v1);
@@ -471,17 +497,25 @@ impl<'a> Problem<'a> {
         let n = self.nodes.len() - 1;
         let len = self.grid.len;
         let mut j_all = vec![0.0; (n + 1) * len];
+        let mut drives = vec![DriveRow::new(self.controls.len()); len];
+        let mut stamps = DriveStamp::default();
         for k in (0..n).rev() {
             let (head, tail) = j_all.split_at_mut((k + 1) * len);
             let next = &tail[..len];
             let row = &mut head[k * len..];
             let pack = self.car.battery.pack_at(soc[k]);
-            row[..len].par_iter_mut().enumerate().for_each(|(j, out)| {
-                let v = self.grid.speed_mps(j);
-                *out = self
-                    .best(k, &pack, v, next, self.stage_cap_a[k])
-                    .map_or(f64::INFINITY, |b| b.0);
-            });
+            let stamp = stamps.of(soc[k], self.stage_cap_a[k]);
+            row[..len]
+                .par_iter_mut()
+                .zip(drives.par_iter_mut())
+                .enumerate()
+                .for_each(|(j, (out, drive))| {
+                    let v = self.grid.speed_mps(j);
+                    let mut steps = GridSteps::new(self, k, &pack, v, stamp, drive);
+                    *out = self
+                        .best(next, |c| steps.step_limited(self, c))
+                        .map_or(f64::INFINITY, |b| b.0);
+                });
         }
         j_all
     }
@@ -503,7 +537,11 @@ impl<'a> Problem<'a> {
             let next = &j_all[(k + 1) * len..(k + 2) * len];
             let cap = self.limiter_cap_a(k, &br, v);
             let (cost, c, st) = self
-                .best(k, &pack, v, next, cap)
+                .best(next, |i| {
+                    // (No shortcut on the actual speed: each level is stepped.)
+                    self.step_at(k, &pack, v, self.controls[i], cap)
+                        .map(|s| (s, false))
+                })
                 .ok_or(DpError::Infeasible)?;
             if !cost.is_finite() {
                 return Err(DpError::Infeasible);
