@@ -16,7 +16,7 @@ use crate::model::Car;
 use crate::model::plant::PlantLane;
 use crate::model::real::{Mask, Real};
 #[cfg(target_arch = "x86_64")]
-use crate::model::real_x86::{F64x4, F64x8x2};
+use crate::model::real_x86::{F64x4, F64x8, F64x8x2};
 use crate::model::track::Track;
 use crate::sim::step::{Kernel, Lane, LaneConsts, LapStatus, State, advance};
 
@@ -139,15 +139,29 @@ pub(super) fn run_chunk(isa: Isa, sh: Shared, ch: &mut StateChunk, base: usize) 
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => {
             let simd = pulp::x86::V4::try_new().expect("AVX-512 is available");
-            pulp::Simd::vectorize(
-                simd,
-                Chunk::<F64x8x2> {
-                    sh,
-                    ch,
-                    base,
-                    lanes: std::marker::PhantomData,
-                },
-            )
+            // The register pair pays only when both registers have lanes: a small batch's chunk
+            // (a swarm generation cut for two threads) of eight lanes or fewer runs one register.
+            if running <= 8 {
+                pulp::Simd::vectorize(
+                    simd,
+                    Chunk::<F64x8> {
+                        sh,
+                        ch,
+                        base,
+                        lanes: std::marker::PhantomData,
+                    },
+                )
+            } else {
+                pulp::Simd::vectorize(
+                    simd,
+                    Chunk::<F64x8x2> {
+                        sh,
+                        ch,
+                        base,
+                        lanes: std::marker::PhantomData,
+                    },
+                )
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         _ => super::run_chunk_scalar(sh, ch, base),
