@@ -14,11 +14,14 @@
 use super::{StateChunk, StrategyBatch};
 use crate::model::Car;
 use crate::model::plant::PlantLane;
+#[cfg(target_arch = "x86_64")]
 use crate::model::real::{Mask, Real};
 #[cfg(target_arch = "x86_64")]
 use crate::model::real_x86::{F64x4, F64x8, F64x8x2};
 use crate::model::track::Track;
-use crate::sim::step::{Kernel, Lane, LaneConsts, LapStatus, State, advance};
+use crate::sim::step::{Kernel, Lane, LapStatus};
+#[cfg(target_arch = "x86_64")]
+use crate::sim::step::{LaneConsts, State, advance};
 
 use super::ParamBatch;
 
@@ -168,6 +171,7 @@ pub(super) fn run_chunk(isa: Isa, sh: Shared, ch: &mut StateChunk, base: usize) 
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 struct Chunk<'s, 'c, 'd, R> {
     sh: Shared<'s>,
     ch: &'c mut StateChunk<'d>,
@@ -175,6 +179,7 @@ struct Chunk<'s, 'c, 'd, R> {
     lanes: std::marker::PhantomData<R>,
 }
 
+#[cfg(target_arch = "x86_64")]
 impl<R: Real> pulp::WithSimd for Chunk<'_, '_, '_, R> {
     type Output = u64;
     #[inline(always)]
@@ -183,9 +188,11 @@ impl<R: Real> pulp::WithSimd for Chunk<'_, '_, '_, R> {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 const EMPTY: usize = usize::MAX;
 
 /// The refilling loop over the lanes of `R`.
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn run_lanes<R: Real>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
     let n = ch.len();
@@ -286,6 +293,7 @@ fn run_lanes<R: Real>(sh: Shared, ch: &mut StateChunk, base: usize) -> u64 {
     steps
 }
 
+#[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn load_slot<'a, R: Real>(
