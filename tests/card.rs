@@ -529,3 +529,111 @@ fn a_robust_folder_puts_the_odds_and_what_to_watch_on_the_card() {
         }
     }
 }
+
+#[test]
+fn the_recovery_drives_each_attack_left_with_its_own_sections_and_caps() {
+    use evlap::model::shift::{SectionRule, ShiftSection};
+    use evlap::opt::recovery::{RecoverySettings, recovery_rules};
+
+    let sc = common::shipped("kv40-race.toml");
+    let lap = sc.track.length_m;
+    let shared = constant_strategy(&sc.strategy.shift, lap, PLAN_KMH / 3.6, 5.0, 3);
+    // The last attack holds gear 4 (0-based 3) over 1000-3000 m and its own 4.6 A cap.
+    let mut own = shared.clone();
+    own.attacks[2].sections = Some(vec![ShiftSection {
+        start_m: 1000.0,
+        end_m: 3000.0,
+        rule: SectionRule {
+            up_rpm: sc.strategy.shift.base.up_rpm[0],
+            down_rpm: sc.strategy.shift.base.down_rpm[0],
+            max_gear: 3,
+        },
+    }]);
+    own.attacks[2].cap_a = Some(vec![4.6, 4.6]);
+    own.check().unwrap();
+    let k = sc.kernel();
+    let p = &sc.car.params;
+    let settings = RecoverySettings {
+        soc_deficits: vec![0.02],
+        grid_points: 2,
+        refine_rounds: 1,
+        ..RecoverySettings::default()
+    };
+    // The scalar race of the attacks after `after`, from the state `plan`'s race left there.
+    let rest_race = |plan: &evlap::sim::plan::RaceStrategy, after: usize, deficit: f64| {
+        let strategies = plan.attack_strategies();
+        let (runs, _) = run_race(&sc.car, &sc.track, &k, p, &strategies, &sc.race);
+        let end = Carried::of(&runs[after - 1].end);
+        let rules = RaceRules {
+            attacks: 3 - after,
+            ..sc.race
+        };
+        let from = Carried {
+            soc: end.soc - deficit,
+            ..end
+        };
+        run_race_from(
+            &sc.car,
+            &sc.track,
+            &k,
+            p,
+            &strategies[after..],
+            &rules,
+            Some(from),
+        )
+        .1
+    };
+    let recover = |plan: &evlap::sim::plan::RaceStrategy| {
+        let (runs, _) = run_race(
+            &sc.car,
+            &sc.track,
+            &k,
+            p,
+            &plan.attack_strategies(),
+            &sc.race,
+        );
+        recovery_rules(&sc.car, &sc.track, &k, p, plan, &sc.race, &runs, &settings).unwrap()
+    };
+    let (with_own, with_shared) = (recover(&own), recover(&shared));
+    assert_eq!(with_own.len(), 2);
+    for (m, s) in with_own.iter().zip(&with_shared) {
+        let after = m.after_attack;
+        // Holding the plan is the race simulator's race of the attacks left, own sections and
+        // caps included.
+        let raced = rest_race(&own, after, 0.0);
+        assert!(
+            (m.planned_rest_time_s - raced.total_time_s).abs() < 1e-6,
+            "after {after}: {} s in the recovery, {} s raced",
+            m.planned_rest_time_s,
+            raced.total_time_s
+        );
+        for c in &m.cases {
+            let held = rest_race(&own, after, c.soc_deficit);
+            assert!(
+                (c.hold_time_s - held.total_time_s).abs() < 1e-6,
+                "after {after}"
+            );
+            assert_eq!(c.hold_feasible, held.feasible());
+            // The re-optimised race too, as the race simulator drives it.
+            let mut changed = own.clone();
+            for ch in &c.changes {
+                changed.attacks[ch.attack - 1].speed_scale *= ch.speed_factor;
+                changed.attacks[ch.attack - 1].cap_scale *= ch.cap_factor;
+            }
+            let re_run = rest_race(&changed, after, c.soc_deficit);
+            assert!(
+                (c.rest_time_s - re_run.total_time_s).abs() < 1e-6,
+                "after {after}"
+            );
+        }
+        // And it is not the shared strategy's race: the last attack's own plan matters.
+        let shared_raced = rest_race(&shared, after, 0.0);
+        assert!((s.planned_rest_time_s - shared_raced.total_time_s).abs() < 1e-6);
+        assert!(
+            (m.planned_rest_time_s - s.planned_rest_time_s).abs() > 0.5,
+            "after {after}: {} s with the attack's own plan, {} s shared",
+            m.planned_rest_time_s,
+            s.planned_rest_time_s
+        );
+    }
+}

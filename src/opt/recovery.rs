@@ -4,10 +4,11 @@
 //! After attack `k` the race goes on from the SOC and breaker heat the attack left (the
 //! breaker cools over the rest, as in the race). For the state on the plan and for each SOC
 //! deficit, the attacks left are re-optimised over a speed factor (multiplying their target
-//! speeds) and a cap factor (multiplying their current caps) per attack: first a grid of factors
-//! common to every attack left, then a pattern search over each attack's own factors (each
-//! round one batch in the batch simulator: every factor one step up and one step down; a round
-//! without a gain halves the steps). The cost is the race objective's
+//! speeds) and a cap factor (multiplying their current caps) per attack, each attack left driven
+//! as the race drives it (its own targets, caps and shift sections, [`RaceStrategy::attack`]):
+//! first a grid of factors common to every attack left, then a pattern search over each attack's
+//! own factors (each round one batch in the batch simulator: every factor one step up and one
+//! step down; a round without a gain halves the steps). The cost is the race objective's
 //! ([`super::objective::race_cost`]) over the attacks left, so a plan that does not count is
 //! never preferred to one that does. The SOC is the state that matters: a lap time behind the
 //! plan with the SOC on the plan changes nothing in what is best for the attacks left.
@@ -179,8 +180,6 @@ struct Rest<'a> {
     settings: &'a RecoverySettings,
     target_knots: Knots,
     cap_knots: Option<Knots>,
-    sections: Vec<(f64, f64)>,
-    section_rules: Vec<SectionRule>,
 }
 
 impl Rest<'_> {
@@ -206,11 +205,18 @@ impl Rest<'_> {
             let a = self.first + j;
             let target = widen(self.plan.attack_target_mps(a), nt);
             let cap = widen(self.plan.attack_cap_a(a), nc);
+            // The attack's own shift (its own sections, if it has them), as the race drives it.
+            let shift = self.plan.attack_shift(a);
+            let section_rules: Vec<SectionRule> = shift.sections.iter().map(|s| s.rule).collect();
             let mut b = StrategyBatch::new(
                 self.car.drivetrain.gears(),
                 self.target_knots.clone(),
                 self.cap_knots.clone(),
-                self.sections.clone(),
+                shift
+                    .sections
+                    .iter()
+                    .map(|s| (s.start_m, s.end_m))
+                    .collect(),
             );
             b.reserve(cands.len());
             for c in cands {
@@ -219,9 +225,9 @@ impl Rest<'_> {
                 b.push(&LaneValues {
                     target_mps: &t,
                     cap_a: &k,
-                    up_rpm: &self.plan.shift.base.up_rpm,
-                    down_rpm: &self.plan.shift.base.down_rpm,
-                    rules: &self.section_rules,
+                    up_rpm: &shift.base.up_rpm,
+                    down_rpm: &shift.base.down_rpm,
+                    rules: &section_rules,
                 })?;
             }
             batches.push(b);
@@ -415,13 +421,6 @@ pub fn recovery_rules(
                 .as_ref()
                 .map(|c| knots("cap", &c.distance_m, lap))
                 .transpose()?,
-            sections: plan
-                .shift
-                .sections
-                .iter()
-                .map(|s| (s.start_m, s.end_m))
-                .collect(),
-            section_rules: plan.shift.sections.iter().map(|s| s.rule).collect(),
         };
         let on_plan = rest.search(0.0)?;
         let cases = settings
