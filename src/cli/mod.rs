@@ -31,6 +31,8 @@ mod cycle;
 mod dp;
 mod motor_map;
 mod optimise;
+mod optimise_checkpoint;
+mod optimise_report;
 mod output;
 mod pareto;
 mod phases;

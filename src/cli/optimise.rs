@@ -6,18 +6,19 @@ use std::time::Instant;
 use evlap::io::results::{create_dir, default_out_dir, write_atomic};
 use evlap::io::strategy_file::strategy_toml;
 use evlap::io::{InputError, Scenario, run_folder};
-use evlap::opt::baseline::Baseline;
 use evlap::opt::pipeline::{Optimisation, Optimised, Start, optimise_seeded};
 use evlap::opt::search::SearchSettings;
 use evlap::plot::convergence::{ConvergencePoint, convergence_csv};
 use evlap::report::format::{gap, mmss};
-use evlap::report::race::{RaceFigures, format_target_table};
 use evlap::sim::race::RaceRules;
 use serde::{Deserialize, Serialize};
 
 use super::common::{self, Bar};
+use super::optimise_checkpoint::{
+    self, BOUND_FILE, BoundRest, best_bound_s, read_bound, write_bound,
+};
+use super::optimise_report::{Summary, baseline_summary, infeasible};
 use super::phases::Phases;
-use evlap::opt::bound::tighten::TightenedBound;
 
 /// Which time to minimise.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -186,81 +187,6 @@ impl Shifts {
     }
 }
 
-/// The bound a run solved, kept in its checkpoint folder for `--resume` (bincode: it keeps
-/// every float, infinities included).
-#[derive(Serialize, Deserialize)]
-struct BoundCache {
-    plain: evlap::opt::bound::BoundResult,
-    /// The bounds solved beside the search (`None`: the run stopped before they were).
-    rest: Option<BoundRest>,
-    /// Wall time of the run's sessions before their searches, s.
-    wall_s: f64,
-}
-
-/// The bounds that only raise the reported bound: solved beside the search.
-#[derive(Clone, Serialize, Deserialize)]
-struct BoundRest {
-    tightened: Option<TightenedBound>,
-    /// The battery-aware bound (`evlap::opt::dp::bound`), s.
-    battery_s: Option<f64>,
-}
-
-/// The reported bound, s: the best of the plain convex bound `plain_s` and, once solved, the
-/// tightened and the battery-aware ones.
-fn best_bound_s(plain_s: Option<f64>, rest: Option<&BoundRest>) -> Option<f64> {
-    [
-        plain_s,
-        rest.and_then(|r| r.tightened.as_ref().map(|t| t.time_s)),
-        rest.and_then(|r| r.battery_s),
-    ]
-    .into_iter()
-    .flatten()
-    .reduce(f64::max)
-}
-
-/// Writes the bound of a run to its checkpoint folder.
-fn write_bound(
-    path: &std::path::Path,
-    plain: &evlap::opt::bound::BoundResult,
-    rest: Option<&BoundRest>,
-    wall_s: f64,
-) -> anyhow::Result<()> {
-    #[derive(Serialize)]
-    struct Ref<'a> {
-        plain: &'a evlap::opt::bound::BoundResult,
-        rest: Option<&'a BoundRest>,
-        wall_s: f64,
-    }
-    if let Some(dir) = path.parent() {
-        create_dir(dir)?;
-    }
-    let bytes = bincode::serialize(&Ref {
-        plain,
-        rest,
-        wall_s,
-    })?;
-    Ok(run_folder::write_checkpoint(path, &bytes)?)
-}
-
-/// The bound's file in a run's checkpoint folder.
-const BOUND_FILE: &str = "bound.bin";
-
-/// The bound of a run folder, if it holds a readable one (a run checkpointed by an evlap
-/// without it, or of another format, solves the bound again).
-fn read_bound(path: &std::path::Path) -> Option<BoundCache> {
-    let bytes = std::fs::read(path).ok()?;
-    match bincode::deserialize(&bytes) {
-        Ok(c) => Some(c),
-        Err(e) => {
-            eprintln!(
-                "{}: not read ({e}); solving the bound again",
-                path.display()
-            );
-            None
-        }
-    }
-}
-
 /// Tightening solves of the bound without --time or --bound-solves.
 const DEFAULT_BOUND_SOLVES: usize = 12;
 
@@ -276,52 +202,6 @@ const RACE_CAP_KNOTS: usize = 24;
 
 /// Default evaluation budget without --time or --evals.
 const DEFAULT_EVALS: u64 = 40_000;
-
-#[derive(Debug, Serialize)]
-struct Summary<'a> {
-    #[serde(flatten)]
-    race: common::RaceSummary<'a>,
-    bound_s: Option<f64>,
-    gap: Option<f64>,
-    /// The plain bound (10 m grid), s.
-    bound_plain_s: Option<f64>,
-    /// The tightened bound, s, its grid, m, and its solves.
-    bound_tightened_s: Option<f64>,
-    bound_tightened_grid_m: Option<f64>,
-    bound_tightened_solves: usize,
-    /// The battery-aware bound (`evlap::opt::dp::bound`), s.
-    bound_battery_s: Option<f64>,
-    evaluations: u64,
-    simulated_steps: u64,
-    seed: u64,
-    baseline: BaselineSummary,
-    improvement_over_baseline_s: Option<f64>,
-    swarm_stop: String,
-    wall_time_s: f64,
-    /// This session's phases: start and wall time, s (docs/pipeline.md; the bound's tightening
-    /// runs beside the search).
-    phase_s: Vec<super::phases::Phase>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    robust: Option<super::robust::RobustSummary>,
-}
-
-#[derive(Debug, Serialize)]
-struct BaselineSummary {
-    description: String,
-    target_speed_kmh: f64,
-    #[serde(flatten)]
-    figures: RaceFigures,
-}
-
-fn baseline_summary(b: &Baseline, thresholds: &str) -> BaselineSummary {
-    BaselineSummary {
-        description: format!(
-            "scenario's shift thresholds ({thresholds}), constant target tuned to the rules"
-        ),
-        target_speed_kmh: b.target_mps * 3.6,
-        figures: RaceFigures::of(&b.outcome),
-    }
-}
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
@@ -440,27 +320,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.resume.is_none() {
         common::json(&out, "run.json", &settings)?;
     }
-    // What the checkpoints belong to: written with the run, checked when it resumes.
-    let checkpoint_dir = out.join("checkpoint");
-    let scenario_hash = run_folder::content_hash(&sc.text, &sc.table_paths());
-    let settings_hash = run_folder::checksum(&std::fs::read(out.join("run.json"))?);
-    if a.resume.is_some() && checkpoint_dir.exists() {
-        let mut manifest = run_folder::Manifest::read(&checkpoint_dir)?;
-        manifest.verify(&checkpoint_dir, &scenario_hash, &settings_hash)?;
-        if robust_added {
-            // The deterministic checkpoints stay valid: the robust search comes after them.
-            common::json(&out, "run.json", &settings)?;
-            manifest.settings_hash = run_folder::checksum(&std::fs::read(out.join("run.json"))?);
-            manifest.write(&checkpoint_dir)?;
-        }
-    } else {
-        if robust_added {
-            common::json(&out, "run.json", &settings)?;
-        }
-        let settings_hash = run_folder::checksum(&std::fs::read(out.join("run.json"))?);
-        create_dir(&checkpoint_dir)?;
-        run_folder::Manifest::new(scenario_hash, settings_hash).write(&checkpoint_dir)?;
-    }
+    optimise_checkpoint::open(&out, &sc, a.resume.is_some(), &settings, robust_added)?;
     let rules = settings.objective.rules(&sc);
     if settings.robust.is_some() && sc.uncertainty.is_none() {
         return Err(evlap::io::InputError::at(
@@ -638,7 +498,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } = match found {
         Optimisation::Optimised(o) => *o,
         Optimisation::NoBaseline(closest) => {
-            return Err(infeasible(&sc, &settings, &rules, &closest, &bound));
+            return Err(infeasible(
+                &sc,
+                settings.objective,
+                &rules,
+                &closest,
+                &bound,
+            ));
         }
     };
     phases.search(&log, search_start);
@@ -744,90 +610,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     common::json(&out, "summary.json", &summary)?;
     eprint!("{}", phases.table());
 
-    println!(
-        "{} — {} objective, seed {}",
-        sc.file.name,
-        settings.objective.name(),
-        settings.seed
-    );
-    common::print_race(
-        &format!(
-            "baseline: {thresholds}, constant {:.1} km/h",
-            baseline.target_mps * 3.6
-        ),
-        &baseline.outcome,
-    );
-    common::print_race("optimised:", &outcome);
-    if let Some(i) = incumbent_seed {
-        println!(
-            "  (the dynamic programme's seed {} raced as it is: faster than the search's best)",
-            i + 1
-        );
-    }
-    if let Some(b) = bound_s {
-        println!(
-            "  lower bound {} ({b:.1} s): gap {:.2} %",
-            mmss(b),
-            100.0 * gap(outcome.total_time_s, b)
-        );
-        if let (Some(plain), Some(p)) = (plain_s, &tightened) {
-            println!(
-                "    plain bound {plain:.1} s; tightened by the charge of fast races {:.1} s ({} solves, {:.0} m grid)",
-                p.time_s, p.solves, p.grid_step_m
-            );
-        }
-    }
-    println!(
-        "  {} candidates ({} steps) in {:.1} s; swarm: {}",
-        log.evaluations,
-        log.steps,
+    super::optimise_report::print(
+        &summary,
+        &thresholds,
+        &baseline,
+        &outcome,
+        incumbent_seed,
         t0.elapsed().as_secs_f64(),
-        swarm_stop
+        &rows,
+        &out,
     );
-    println!(
-        "\ndriver's target table (targets.csv):\n{}",
-        format_target_table(&rows)
-    );
-    if let Some(r) = &summary.robust {
-        super::robust::print(r);
-    }
-    println!("wrote {}", out.display());
     Ok(())
-}
-
-fn infeasible(
-    sc: &Scenario,
-    s: &RunSettings,
-    rules: &RaceRules,
-    closest: &Baseline,
-    bound: &evlap::opt::bound::BoundResult,
-) -> anyhow::Error {
-    let o = &closest.outcome;
-    let drawn = o.energy_wh();
-    let covered_m: f64 = o.attacks.iter().map(|a| a.distance_m).sum();
-    let mut msg = format!(
-        "the {} is infeasible for {}: no constant target makes it count, and the closest ({:.1} km/h) fails because {}",
-        s.objective.name(),
-        sc.file.name,
-        closest.target_mps * 3.6,
-        o.violation.map_or("—".into(), |v| v.to_string())
-    );
-    if covered_m > 0.0 {
-        let per_lap = drawn * sc.track.length_m / covered_m;
-        let need = per_lap * rules.attacks as f64;
-        msg.push_str(&format!(
-            "; at that pace a lap takes ≈ {per_lap:.1} Wh and the pack gave {drawn:.1} Wh over {covered_m:.0} m before it stopped, so {} attack(s) need ≈ {need:.0} Wh, ≈ {:.0} Wh more than this pack delivers",
-            rules.attacks,
-            need - drawn
-        ));
-    }
-    if bound.status == evlap::opt::bound::BoundStatus::Infeasible {
-        msg.push_str(
-            "; the lower bound's relaxation is infeasible too, so no strategy can make it count",
-        );
-    }
-    if s.objective == Objective::Race {
-        msg.push_str(" — optimise a single lap with --objective lap");
-    }
-    anyhow::anyhow!(msg)
 }
