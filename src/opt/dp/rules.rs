@@ -10,11 +10,11 @@
 //! a shift is one macro transition that covers its whole pause.
 //!
 //! **Controls** in gear g: coasting or a demand level in g (the free DP's transition,
-//! [`Problem::step_at`]), `τ` advancing by the stage's time; and, when free to shift, a shift to
-//! any gear within `max_step_gears`: the car coasts `pause_s` in the simulator's steps (the
-//! automatic brake acting above the envelope), reaching some point inside a later stage; from
-//! there to that stage's end it coasts or drives at full demand in the new gear, the forces
-//! held. The value there is read at `τ = pause_s +` the time of that piece.
+//! `Problem::step_at` in `solve.rs`), `τ` advancing by the stage's time; and, when free to
+//! shift, a shift to any gear within `max_step_gears`: the car coasts `pause_s` in the
+//! simulator's steps (the automatic brake acting above the envelope), reaching some point inside
+//! a later stage; from there to that stage's end it coasts or drives at full demand in the new
+//! gear, the forces held. The value there is read at `τ = pause_s +` the time of that piece.
 //!
 //! The cost-to-go is interpolated bilinearly in speed and `τ`; the forward pass re-optimises at
 //! the actual speed, gear and `τ` as the free DP does, and the battery is iterated the same way.

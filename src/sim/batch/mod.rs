@@ -11,7 +11,8 @@
 //! ([`crate::sim::step::advance`] over a SIMD number type); a lane that ends its lap is stored
 //! back and its slot refilled from the chunk's queue, so a batch whose laps end at very different
 //! times keeps its rate. Without SIMD each lane is loaded into a [`LaneState`], run to the end of
-//! its lap by the scalar [`step`] and stored back. Every instruction set gives the same bits.
+//! its lap by the scalar [`step`](crate::sim::step::step) and stored back. Every instruction set
+//! gives the same bits.
 
 mod simd;
 mod strategy;
