@@ -5,6 +5,17 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Held over every read-modify-write of a checkpoint manifest in this process: the search and
+/// the bound's thread checkpoint at once, and neither may drop the other's entry.
+static MANIFEST_LOCK: Mutex<()> = Mutex::new(());
+
+fn manifest_lock() -> std::sync::MutexGuard<'static, ()> {
+    // The guarded data is `()`: a panic while holding it leaves nothing half-updated in memory.
+    MANIFEST_LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 /// Errors while writing results.
 #[derive(Debug, thiserror::Error)]
@@ -35,12 +46,17 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> WriteError + '_ {
 }
 
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename). The
-/// temporary name carries the process id, so that two processes never share one.
+/// temporary name carries the process id and a count of this process's writes, so that no two
+/// writes share one: two threads writing one file (the search's checkpoints and the bound's,
+/// both updating the manifest) each rename their own, where a shared name let the second rename
+/// find the first one's file gone ("manifest.json: cannot write: No such file or directory").
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    static WRITES: AtomicU64 = AtomicU64::new(0);
     let tmp = path.with_extension(format!(
-        "{}.{}.tmp",
+        "{}.{}.{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or(""),
-        std::process::id()
+        std::process::id(),
+        WRITES.fetch_add(1, Ordering::Relaxed)
     ));
     std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))
@@ -96,13 +112,17 @@ impl Manifest {
 
     /// Writes it to `dir/manifest.json` (atomically).
     pub fn write(&self, dir: &Path) -> Result<(), WriteError> {
+        let _held = manifest_lock();
         write_json(&dir.join(MANIFEST_FILE), self)
     }
 }
 
 /// Writes a checkpoint file atomically and records its checksum in the folder's manifest (when
-/// the folder has one: a run without a manifest is not resumable anyway).
+/// the folder has one: a run without a manifest is not resumable anyway). Safe from several
+/// threads at once: the file and its entry are written under one lock, so that the manifest
+/// ends with every file's latest checksum.
 pub fn write_checkpoint(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let _held = manifest_lock();
     write_atomic(path, bytes)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let manifest = std::fs::read_to_string(dir.join(MANIFEST_FILE))
@@ -114,7 +134,59 @@ pub fn write_checkpoint(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         m.files.insert(name, checksum(bytes));
-        m.write(dir)?;
+        // `m.write` would take the lock again.
+        write_json(&dir.join(MANIFEST_FILE), &m)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The search and the bound's thread checkpoint into one folder at once (`evlap optimise`):
+    /// every write succeeds and the manifest ends with each file's latest checksum.
+    #[test]
+    fn threads_checkpointing_into_one_folder_keep_the_manifest() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        Manifest::new("aaaa".into(), "bbbb".into())
+            .write(d)
+            .unwrap();
+        let last: Vec<Vec<u8>> = std::thread::scope(|scope| {
+            let writers: Vec<_> = ["swarm.checkpoint", "bound.bin", "cmaes.checkpoint"]
+                .into_iter()
+                .map(|name| {
+                    scope.spawn(move || {
+                        let mut bytes = Vec::new();
+                        for i in 0..300 {
+                            bytes = format!("{name} {i}").into_bytes();
+                            write_checkpoint(&d.join(name), &bytes).unwrap_or_else(|e| {
+                                panic!("{e}: {:?}", std::error::Error::source(&e))
+                            });
+                        }
+                        bytes
+                    })
+                })
+                .collect();
+            writers.into_iter().map(|w| w.join().unwrap()).collect()
+        });
+        let m: Manifest =
+            serde_json::from_str(&std::fs::read_to_string(d.join(MANIFEST_FILE)).unwrap()).unwrap();
+        assert_eq!(m.files.len(), 3, "{m:?}");
+        for (name, bytes) in ["swarm.checkpoint", "bound.bin", "cmaes.checkpoint"]
+            .iter()
+            .zip(&last)
+        {
+            assert_eq!(std::fs::read(d.join(name)).unwrap(), *bytes);
+            assert_eq!(m.files[*name], checksum(bytes), "{name}");
+        }
+        // No temporary file is left behind.
+        let left: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+    }
 }
