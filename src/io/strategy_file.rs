@@ -222,19 +222,8 @@ pub fn load_strategy(
                 c.range(&format!("attacks[{i}].{k}"), v)?;
             }
             if let Some(v) = &a.speed_mps {
-                if v.len() != target.values.len() {
-                    return Err(err(
-                        &format!("attacks[{i}].speed_mps"),
-                        format!(
-                            "needs one value per target knot ({}), got {}",
-                            target.values.len(),
-                            v.len()
-                        ),
-                    ));
-                }
-                for (j, &x) in v.iter().enumerate() {
-                    c.range(&format!("attacks[{i}].speed_mps[{j}]"), x)?;
-                }
+                let field = format!("attacks[{i}].speed_mps");
+                own_values(&c, &field, v, "target", target.values.len())?;
             }
             if let Some(v) = &a.battery_current_a {
                 let field = format!("attacks[{i}].battery_current_a");
@@ -244,29 +233,13 @@ pub fn load_strategy(
                         "an attack's own caps need a [current_cap] profile (its knots)".into(),
                     ));
                 };
-                if v.len() != cap.values.len() {
-                    return Err(err(
-                        &field,
-                        format!(
-                            "needs one value per current_cap knot ({}), got {}",
-                            cap.values.len(),
-                            v.len()
-                        ),
-                    ));
-                }
-                for (j, &x) in v.iter().enumerate() {
-                    c.range(&format!("{field}[{j}]"), x)?;
-                }
+                own_values(&c, &field, v, "current_cap", cap.values.len())?;
             }
-            let sections = match &a.sections {
-                None => None,
-                Some(list) => Some(sections_of(
-                    &c,
-                    &format!("attacks[{i}].sections"),
-                    list,
-                    gears,
-                )?),
-            };
+            let sections = a
+                .sections
+                .as_deref()
+                .map(|list| sections_of(&c, &format!("attacks[{i}].sections"), list, gears))
+                .transpose()?;
             plans.push(AttackPlan {
                 speed_scale: a.speed_scale,
                 cap_scale: a.cap_scale,
@@ -403,6 +376,31 @@ fn sections_of(
         });
     }
     Ok(sections)
+}
+
+/// An attack's own values at the `knot` profile's `n` knots (the field `field`), checked: one per
+/// knot, each within its range.
+fn own_values(
+    c: &Checker,
+    field: &str,
+    values: &[f64],
+    knot: &str,
+    n: usize,
+) -> Result<(), InputError> {
+    if values.len() != n {
+        return Err(InputError::at(
+            c.path,
+            field,
+            format!(
+                "needs one value per {knot} knot ({n}), got {}",
+                values.len()
+            ),
+        ));
+    }
+    for (j, &x) in values.iter().enumerate() {
+        c.range(&format!("{field}[{j}]"), x)?;
+    }
+    Ok(())
 }
 
 /// Sections as the file writes them.
