@@ -143,6 +143,16 @@ pub struct ThresholdShift {
 }
 
 impl ThresholdShift {
+    /// The sections' spans `(start_m, end_m)`, in order (as a strategy batch shares them).
+    pub fn section_spans(&self) -> Vec<(f64, f64)> {
+        self.sections.iter().map(|t| (t.start_m, t.end_m)).collect()
+    }
+
+    /// The sections' rules, in order (as a lane of a strategy batch holds them).
+    pub fn section_rules(&self) -> Vec<SectionRule> {
+        self.sections.iter().map(|t| t.rule).collect()
+    }
+
     /// Global thresholds for `gears` gears: the paper's strategy is `global(8, 3000.0, 1500.0)`.
     pub fn global(gears: usize, up_rpm: f64, down_rpm: f64) -> Self {
         Self {

@@ -12,7 +12,6 @@ use std::collections::BTreeMap;
 use super::objective::race_cost;
 use super::strategy::RaceStrategy;
 use crate::model::Car;
-use crate::model::shift::SectionRule;
 use crate::model::track::Track;
 use crate::model::uncertainty::{CarSample, SampledCar, Uncertainty};
 use crate::sim::Kernel;
@@ -84,18 +83,16 @@ pub fn replicate(
     };
     (0..attacks)
         .map(|a| {
-            // Each attack's own sections, if it has them.
-            let shift = strategy.attack_shift(a.min(strategy.attacks.len() - 1));
-            let sections: Vec<(f64, f64)> = shift
-                .sections
-                .iter()
-                .map(|t| (t.start_m, t.end_m))
-                .collect();
-            let rules: Vec<SectionRule> = shift.sections.iter().map(|t| t.rule).collect();
-            let mut b = StrategyBatch::new(gears, target.clone(), cap.clone(), sections);
+            // The plan of attack `a` (the last plan for attacks beyond), with its own sections
+            // if it has them.
+            let plan = a.min(strategy.attacks.len() - 1);
+            let shift = strategy.attack_shift(plan);
+            let rules = shift.section_rules();
+            let mut b =
+                StrategyBatch::new(gears, target.clone(), cap.clone(), shift.section_spans());
             b.push(&LaneValues {
-                target_mps: &strategy.attack_target_mps(a.min(strategy.attacks.len() - 1)),
-                cap_a: &strategy.attack_cap_a(a.min(strategy.attacks.len() - 1)),
+                target_mps: &strategy.attack_target_mps(plan),
+                cap_a: &strategy.attack_cap_a(plan),
                 up_rpm: &strategy.shift.base.up_rpm,
                 down_rpm: &strategy.shift.base.down_rpm,
                 rules: &rules,

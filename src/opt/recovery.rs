@@ -15,7 +15,6 @@
 
 use super::objective::race_cost;
 use crate::model::Car;
-use crate::model::shift::SectionRule;
 use crate::model::track::Track;
 use crate::model::vehicle::VehicleParams;
 use crate::sim::batch::{BatchError, Knots, LaneValues, ParamBatch, StrategyBatch};
@@ -207,16 +206,12 @@ impl Rest<'_> {
             let cap = widen(self.plan.attack_cap_a(a), nc);
             // The attack's own shift (its own sections, if it has them), as the race drives it.
             let shift = self.plan.attack_shift(a);
-            let section_rules: Vec<SectionRule> = shift.sections.iter().map(|s| s.rule).collect();
+            let section_rules = shift.section_rules();
             let mut b = StrategyBatch::new(
                 self.car.drivetrain.gears(),
                 self.target_knots.clone(),
                 self.cap_knots.clone(),
-                shift
-                    .sections
-                    .iter()
-                    .map(|s| (s.start_m, s.end_m))
-                    .collect(),
+                shift.section_spans(),
             );
             b.reserve(cands.len());
             for c in cands {

@@ -334,7 +334,7 @@ impl StrategySpace {
             ShiftSpace::Sections { sections, .. } | ShiftSpace::HoldLowGear { sections, .. } => {
                 sections.clone()
             }
-            ShiftSpace::Fixed(s) => s.sections.iter().map(|t| (t.start_m, t.end_m)).collect(),
+            ShiftSpace::Fixed(s) => s.section_spans(),
             _ => Vec::new(),
         };
         let target_knots = Knots::new("target", self.target_knots_m.clone())?;
@@ -358,7 +358,7 @@ impl StrategySpace {
         }
         for x in xs {
             let s = self.decode(x.as_ref());
-            let rules: Vec<SectionRule> = s.shift.sections.iter().map(|t| t.rule).collect();
+            let rules = s.shift.section_rules();
             for (a, b) in out.iter_mut().enumerate() {
                 b.push(&LaneValues {
                     target_mps: &s.attack_target_mps(a),
