@@ -222,13 +222,7 @@ impl Rules<'_, '_> {
         let coast = if x >= p.nodes[n] - 1e-9 || p.nodes[node] - x <= 1e-9 {
             None
         } else if v > road.speed_limit_mps {
-            p.coast(x, p.nodes[node], v, f64::INFINITY)
-                .map(|(v1, dt)| Step {
-                    v1,
-                    dt,
-                    i_b: 0.0,
-                    v_b: pack.ocv_v,
-                })
+            p.brake_over(x, p.nodes[node], v, pack)
         } else {
             let c = Control {
                 gear: None,

@@ -394,7 +394,19 @@ impl<'a> Problem<'a> {
     /// steps as the step kernel does: the brake force `m · min((v − ē) / τ, a_max)` while the
     /// speed is above the envelope ē, the forces held over each step.
     pub(crate) fn brake(&self, k: usize, v0: f64, pack: &PackState) -> Option<Step> {
-        let (v, t) = self.coast(self.nodes[k], self.nodes[k + 1], v0, f64::INFINITY)?;
+        self.brake_over(self.nodes[k], self.nodes[k + 1], v0, pack)
+    }
+
+    /// Coasting from `start` to `end` at `v0` with the automatic brake as a [`Step`] (no current
+    /// drawn, the terminal voltage the pack's open-circuit one); `None` if the car stops.
+    pub(super) fn brake_over(
+        &self,
+        start: f64,
+        end: f64,
+        v0: f64,
+        pack: &PackState,
+    ) -> Option<Step> {
+        let (v, t) = self.coast(start, end, v0, f64::INFINITY)?;
         Some(Step {
             v1: v,
             dt: t,
