@@ -266,7 +266,7 @@ pub fn race_strategy(
 ) -> RaceStrategy {
     let own: Vec<RaceStrategy> = attacks
         .iter()
-        .map(|sol| to_strategy(sol, lap_m, base, 1, e))
+        .map(|sol| to_strategy(sol, lap_m, base, attacks.len(), e))
         .collect();
     let target_knots = union_knots(own.iter().map(|o| &o.target));
     let cap_knots = union_knots(own.iter().filter_map(|o| o.current_cap.as_ref()));
@@ -276,7 +276,7 @@ pub fn race_strategy(
             .map(|c| resample(c, &cap_knots))
             .expect("an exported strategy has a cap profile")
     };
-    let mut st = to_strategy(&attacks[0], lap_m, base, attacks.len(), e);
+    let mut st = own[0].clone();
     st.target = KnotProfile {
         values: resample(&own[0].target, &target_knots),
         distance_m: target_knots.clone(),
