@@ -117,24 +117,8 @@ pub fn optimise_seeded(
         .best
         .clone()
         .ok_or_else(|| Error::msg("the search evaluated nothing"))?;
-    let strategy = problem.space.decode(&best.x);
-    let (runs, outcome) = run_race(
-        problem.car,
-        problem.track,
-        &problem.kernel,
-        &problem.params,
-        &strategy.attack_strategies(),
-        &problem.rules,
-    );
-    let cost = race_cost(&outcome, &problem.rules, problem.track.length_m);
-    if cost != best.cost {
-        return Err(Error::msg(format!(
-            "internal error: the scalar re-run ({cost} s) differs from the search ({} s)",
-            best.cost
-        )));
-    }
-    let mut found = (strategy, runs, outcome, cost, None);
-    for (i, s) in extra.iter().enumerate() {
+    // A strategy raced by the scalar simulator, with the search's cost.
+    let race = |s: &RaceStrategy| {
         let (runs, outcome) = run_race(
             problem.car,
             problem.track,
@@ -144,6 +128,19 @@ pub fn optimise_seeded(
             &problem.rules,
         );
         let cost = race_cost(&outcome, &problem.rules, problem.track.length_m);
+        (runs, outcome, cost)
+    };
+    let strategy = problem.space.decode(&best.x);
+    let (runs, outcome, cost) = race(&strategy);
+    if cost != best.cost {
+        return Err(Error::msg(format!(
+            "internal error: the scalar re-run ({cost} s) differs from the search ({} s)",
+            best.cost
+        )));
+    }
+    let mut found = (strategy, runs, outcome, cost, None);
+    for (i, s) in extra.iter().enumerate() {
+        let (runs, outcome, cost) = race(s);
         if cost < found.3 {
             found = (s.clone(), runs, outcome, cost, Some(i));
         }
