@@ -242,6 +242,16 @@ pub struct LaneStrategy<'a> {
     rules: &'a [SectionRule],
 }
 
+impl LaneStrategy<'_> {
+    /// The first section that contains `distance_m` (its rule is the one that holds there).
+    #[inline]
+    fn section_at(&self, distance_m: f64) -> Option<usize> {
+        self.sections
+            .iter()
+            .position(|&(a, b)| a <= distance_m && distance_m < b)
+    }
+}
+
 impl LapStrategy for LaneStrategy<'_> {
     #[inline]
     fn target_speed_mps(&self, distance_m: f64) -> f64 {
@@ -291,7 +301,7 @@ impl LapStrategy for LaneStrategy<'_> {
             }
         }
         let last = self.up_rpm.len() - 1;
-        let (up, down) = match self.sections.iter().position(|&(a, b)| a <= d && d < b) {
+        let (up, down) = match self.section_at(d) {
             None => (self.up_rpm[gear], self.down_rpm[gear]),
             Some(k) => {
                 let rule = &self.rules[k];
@@ -334,7 +344,7 @@ impl LapStrategy for LaneStrategy<'_> {
     #[inline]
     fn propose_gear(&self, input: &ShiftInput) -> usize {
         let d = input.distance_m;
-        match self.sections.iter().position(|&(a, b)| a <= d && d < b) {
+        match self.section_at(d) {
             None => propose_by_thresholds(
                 self.up_rpm,
                 self.down_rpm,
