@@ -34,8 +34,9 @@ use evlap::sim::race::run_race;
 /// (a scan, then a compass search, 24 trials), each trial raced in the race simulator, each attack
 /// with its own exported strategy, and the fastest race that counts is kept; --charge-price
 /// (with --heat-price, --tilt) races one price set instead. With --out: race_dp_strategy.toml
-/// (one strategy file for `evlap race --strategy`: the first attack's caps, later attacks a cap
-/// scale), race_dp_attack1..N.toml (each attack's own) and race_dp.json. --race defaults to the
+/// (one strategy file for `evlap race --strategy`, each attack with its own targets, caps and
+/// shift sections: it races the race DP's race), race_dp_attack1..N.toml (each attack's own)
+/// and race_dp.json. --race defaults to the
 /// seed grid (5 m × 0.2 m/s, 10 levels, 2 SOC passes) and to the largest cap `evlap optimise`
 /// searches. Exit 1 (after writing the results) if no trial's race counts, or with
 /// --charge-price if its race does not.
